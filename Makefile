@@ -16,17 +16,17 @@ test: setup
 test-fast: setup
 	$(IN_ENV) python -m pytest -m "not ros and not system and not slow" $(PYTEST_ARGS)
 
-# The three-task tidal-turbine mission across the node processes (auv_reconfig/bringup.py),
+# The three-task tidal-turbine mission across the node processes (auv_reconfig/app/mission.py),
 # 50 Hz control at a real-time factor of 5, recorded to runs/<UTC time>/.
 MISSION_ARGS ?= --mission config/missions/tidal_turbine.yaml --control-rate 50 --real-time-factor 5
 mission: setup
-	$(IN_ENV) python -m auv_reconfig.cli mission $(MISSION_ARGS)
+	$(IN_ENV) python -m auv_reconfig.app.cli mission $(MISSION_ARGS)
 
 bench: setup
 	$(IN_ENV) python bench/bench_rollout.py
 
 results: setup
-	$(IN_ENV) python -m auv_reconfig.cli results
+	$(IN_ENV) python -m auv_reconfig.app.cli results
 
 clean:
 	rm -rf build install log

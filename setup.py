@@ -8,7 +8,7 @@ package_name = 'auv_reconfig'
 
 # One 'name = module:function' per executable; the nodes join this list.
 console_scripts = [
-    'auv-reconfig = auv_reconfig.cli:main',
+    'auv-reconfig = auv_reconfig.app.cli:main',
     'simulator = auv_reconfig.nodes.simulator:main',
     'controller = auv_reconfig.nodes.controller:main',
     'allocator = auv_reconfig.nodes.allocator:main',

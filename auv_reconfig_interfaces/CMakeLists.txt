@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MissionStatus.msg"
   "msg/ReconfigurationEvent.msg"
   "msg/OptimizerProgress.msg"
+  "msg/FaultEvent.msg"
   "srv/Reconfigure.srv"
   DEPENDENCIES geometry_msgs std_msgs
 )

@@ -32,17 +32,27 @@ sys.path.insert(0, str(ROOT))
 THRUSTERS = ('stern_port', 'stern_starboard', 'bow_vertical', 'stern_vertical')
 
 
-def suite_messages(i, t):
-    """One message of every suite topic, number ``i`` at sim time ``t`` s: {topic: msg}."""
+def suite_messages(i, t, namespace='auv'):
+    """One message of every suite topic, number ``i`` at sim time ``t`` s: {topic: msg}.
+
+    Topic names are resolved in ``namespace`` (where the recorder under test runs).
+    """
     from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import Transform, Twist, WrenchStamped
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import AccelStamped, Transform, Twist, WrenchStamped
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool
     from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-    from auv_reconfig_interfaces.msg import MissionStatus, OptimizerProgress, ReconfigurationEvent
+    from auv_reconfig.ros import names
+    from auv_reconfig_interfaces.msg import (
+        FaultEvent,
+        MissionStatus,
+        OptimizerProgress,
+        ReconfigurationEvent,
+    )
 
     stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
     odom = Odometry()
@@ -84,20 +94,34 @@ def suite_messages(i, t):
     event.new_config.elevation = [0.0] * 4
     progress = OptimizerProgress(task_name='transit', generation=i % 40, generations=40,
                                  evaluations=64 * (i % 40), best_objective=1.0 / (1 + i))
-    return {
-        '/clock': Clock(clock=stamp),
-        '/auv/odom': odom,
-        '/auv/thruster_state': state,
-        '/auv/thruster_command': command,
-        '/auv/thruster_setpoint': setpoint,
-        '/auv/wrench_desired': wrench,
-        '/auv/wrench_achieved': wrench,
-        '/auv/allocation_saturated': Bool(data=bool(i % 2)),
-        '/auv/reference': ref,
-        '/auv/mission_status': status,
-        '/auv/reconfiguration': event,
-        '/optimizer/progress': progress,
+    integral = AccelStamped()
+    integral.header.stamp, integral.header.frame_id = stamp, 'world_ned'
+    integral.accel.linear.y = 0.001 * (i % 5)
+    fault = FaultEvent(thruster=THRUSTERS[i % 4], kind='efficiency', efficiency=0.5,
+                       source='injected')
+    fault.header.stamp = stamp
+    diagnostics = DiagnosticArray(status=[DiagnosticStatus(name=f'thruster {n}', message='ok')
+                                          for n in THRUSTERS])
+    diagnostics.header.stamp = stamp
+    msgs = {
+        names.CLOCK: Clock(clock=stamp),
+        names.ODOM: odom,
+        names.THRUSTER_STATE: state,
+        names.THRUSTER_COMMAND: command,
+        names.THRUSTER_SETPOINT: setpoint,
+        names.WRENCH_DESIRED: wrench,
+        names.WRENCH_ACHIEVED: wrench,
+        names.ALLOCATION_SATURATED: Bool(data=bool(i % 2)),
+        names.CONTROL_INTEGRAL: integral,
+        names.REFERENCE: ref,
+        names.MISSION_STATUS: status,
+        names.RECONFIGURATION: event,
+        names.FAULTS: fault,
+        names.OPTIMIZER_PROGRESS: progress,
+        names.DIAGNOSTICS: diagnostics,
     }
+    assert set(msgs) == set(names.TOPIC_TYPES), 'a suite topic has no sample message'
+    return {names.resolve(k, namespace): v for k, v in msgs.items()}
 
 
 def publish_main(argv=None):
@@ -118,9 +142,9 @@ def publish_main(argv=None):
     rclpy.init()
     node = rclpy.create_node('suite_traffic')
     sample = suite_messages(0, 0.0)
-    names = [t for t in sample if not args.topics or t in args.topics.split(',')]
+    topics = [t for t in sample if not args.topics or t in args.topics.split(',')]
     qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
-    pubs = {t: node.create_publisher(type(sample[t]), t, qos) for t in names}
+    pubs = {t: node.create_publisher(type(sample[t]), t, qos) for t in topics}
     deadline = time.monotonic() + args.timeout
     while any(p.get_subscription_count() < args.subscribers for p in pubs.values()):
         if time.monotonic() > deadline:
@@ -130,10 +154,10 @@ def publish_main(argv=None):
     time.sleep(0.3)  # let both sides finish matching before the first message
     period = 1.0 / args.rate
     start = time.monotonic()
-    counts = dict.fromkeys(names, 0)
+    counts = dict.fromkeys(topics, 0)
     for i in range(args.count):
         msgs = suite_messages(i, i * period)
-        for t in names:
+        for t in topics:
             pubs[t].publish(msgs[t])
             counts[t] += 1
         delay = start + (i + 1) * period - time.monotonic()
@@ -176,15 +200,16 @@ def bench_writer(n_rounds=2000):
 def run_step(total_rate, seconds, env, depth=1000):
     """Record a publisher at ``total_rate`` msg/s; return (published, recorded) dicts."""
     from auv_reconfig.recording import BagReader
+    from auv_reconfig.ros import names
 
-    n_topics = 12
+    n_topics = len(names.TOPIC_TYPES)
     per_topic = total_rate / n_topics
     count = max(1, int(per_topic * seconds))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'bag'
         rec = subprocess.Popen(
-            [sys.executable, '-m', 'auv_reconfig.nodes.recorder', '--ros-args',
-             '-p', f'output:={out}', '-p', f'queue_depth:={depth}'],
+            [sys.executable, '-m', 'auv_reconfig.nodes.recorder', '--ros-args', '-r',
+             '__ns:=/auv', '-p', f'output:={out}', '-p', f'queue_depth:={depth}'],
             env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
             pub = subprocess.run(

@@ -1,6 +1,6 @@
 # Defaults of the controller node (auv_reconfig/nodes/controller.py): the rsm_fixed
 # configuration's gains; the supervisor changes them live at each task change.
-controller:
+/**/controller:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     vehicle_file: config/vehicles/rsm.yaml
     kp: [0.4, 0.4, 0.4, 1.0, 1.0, 0.4]          # 1/s^2 (surge, sway, heave, roll, pitch, yaw)

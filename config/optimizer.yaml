@@ -1,6 +1,6 @@
 # Defaults of the optimizer node (auv_reconfig/nodes/optimizer.py). The GA budget comes
 # with each request (the mission file's optimizer block).
-optimizer:
+/**/optimizer:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     use_sim_time: true
     vehicle_file: config/vehicles/rsm.yaml

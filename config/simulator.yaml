@@ -1,6 +1,6 @@
 # Defaults of the simulator node (auv_reconfig/nodes/simulator.py); `ros2 param describe`
 # gives each parameter's meaning and range.
-simulator:
+/**/simulator:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     vehicle_file: config/vehicles/rsm.yaml      # relative to the package share dir
     mission_file: ""                            # set: start on the first task's start pose

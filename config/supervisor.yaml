@@ -1,5 +1,5 @@
 # Defaults of the supervisor node (auv_reconfig/nodes/supervisor.py).
-supervisor:
+/**/supervisor:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     use_sim_time: false                         # stamps come from /auv/odom; no /clock callback per step
     mission_file: config/missions/tidal_turbine.yaml

@@ -2,7 +2,7 @@
 
 For a real ROS 2 Jazzy install. It starts the same executables with the same
 parameter files as the bring-up of this repository (``auv-reconfig mission``,
-``auv_reconfig/bringup.py``); a test parses both and checks they agree. Set the
+``auv_reconfig/app/mission.py``); a test parses both and checks they agree. Set the
 DDS isolation (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_DOMAIN_ID) in the shell.
 When the supervisor exits (mission over) the launch shuts down.
 
@@ -44,6 +44,7 @@ def _nodes(context):
 
     def node(name, overrides):
         return Node(package='auv_reconfig', executable=name, name=name, output='screen',
+                    namespace='auv',
                     parameters=[os.path.join(config, f'{name}.yaml'), overrides])
 
     supervisor = node('supervisor', {'mission_file': mission, 'control_rate_hz': rate})

@@ -16,7 +16,7 @@ RSM = REPO / "config/vehicles/rsm.yaml"
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "auv_reconfig.cli", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "auv_reconfig.app.cli", *map(str, args)],
                           capture_output=True, text=True, cwd=cwd or REPO, timeout=300,
                           env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
 

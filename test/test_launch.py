@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from auv_reconfig import bringup
+from auv_reconfig.app import mission as bringup
 
 REPO = Path(__file__).resolve().parent.parent
 LAUNCH = REPO / 'launch' / 'mission.launch.py'
@@ -52,7 +52,8 @@ def test_launch_file_matches_the_bringup():
 def test_parameter_files_exist_keyed_by_node_name():
     for name in (*bringup.NODES, bringup.RECORDER):
         data = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())
-        assert list(data) == [name] and 'ros__parameters' in data[name]
+        # '/**/<node>' matches the node in any namespace (a bare '<node>' would not).
+        assert list(data) == [f'/**/{name}'] and 'ros__parameters' in data[f'/**/{name}']
 
 
 def test_every_node_is_a_console_script():
@@ -67,7 +68,7 @@ def test_yaml_defaults_equal_the_declared_defaults():
 
     for name in bringup.NODES:
         module = importlib.import_module(f'auv_reconfig.nodes.{name}')
-        data = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())[name][
+        data = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())[f'/**/{name}'][
             'ros__parameters']
         declared = {p.name: p.default for p in module.PARAMS}
         for key, value in data.items():

@@ -13,11 +13,11 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from auv_reconfig.core.blend import LinearBlend
 from auv_reconfig.nodes.allocator import AllocatorNode
 from auv_reconfig.nodes.controller import ControllerNode
 from auv_reconfig.nodes.simulator import SimulatorNode
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros.params import LinearBlend
 
 pytestmark = pytest.mark.ros
 
@@ -32,7 +32,7 @@ def context():
 
 def make(cls, context, **overrides):
     params = [Parameter(k, value=v) for k, v in overrides.items()]
-    return cls(context=context, parameter_overrides=params)
+    return cls(context=context, namespace='auv', parameter_overrides=params)
 
 
 def refused(node, name, value):

@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from test_plant_loop import write_short_mission
 
-from auv_reconfig import bringup
+from auv_reconfig.app import mission as bringup
 from auv_reconfig.nodes.allocator import AllocatorNode
 from auv_reconfig.nodes.controller import ControllerNode
 from auv_reconfig.nodes.simulator import SimulatorNode
@@ -43,13 +43,15 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     nodes = [
-        SimulatorNode(context=ctx, parameter_overrides=_params(
+        SimulatorNode(context=ctx, namespace='auv', parameter_overrides=_params(
             vehicle_file=vehicle, mission_file=mission, dt=0.05, real_time_factor=0.0,
             current=[0.1, 0.05, 0.0])),
-        ControllerNode(context=ctx, parameter_overrides=_params(vehicle_file=vehicle)),
-        AllocatorNode(context=ctx, parameter_overrides=_params(vehicle_file=vehicle)),
+        ControllerNode(context=ctx, namespace='auv',
+                       parameter_overrides=_params(vehicle_file=vehicle)),
+        AllocatorNode(context=ctx, namespace='auv',
+                      parameter_overrides=_params(vehicle_file=vehicle)),
     ]
-    supervisor = SupervisorNode(context=ctx, parameter_overrides=_params(
+    supervisor = SupervisorNode(context=ctx, namespace='auv', parameter_overrides=_params(
         mission_file=mission, task_count=1, optimizer_wait=0.5, settle_time=1.0,
         results_file=str(results)))
     nodes.append(supervisor)
@@ -150,7 +152,8 @@ def test_node_commands_use_the_installed_params_files():
     prefix = Path('/prefix')
     argv = bringup.node_command(prefix, 'controller', {'kp': [1, 2.5], 'blend_time': 1.0,
                                                        'vehicle_file': 'v.yaml'})
-    assert argv[:4] == ['/prefix/lib/auv_reconfig/controller', '--ros-args', '--params-file',
+    assert argv[:6] == ['/prefix/lib/auv_reconfig/controller', '--ros-args', '-r',
+                        '__ns:=/auv', '--params-file',
                         '/prefix/share/auv_reconfig/config/controller.yaml']
-    assert argv[4:] == ['-p', 'kp:=[1.0, 2.5]', '-p', 'blend_time:=1.0', '-p',
+    assert argv[6:] == ['-p', 'kp:=[1.0, 2.5]', '-p', 'blend_time:=1.0', '-p',
                         'vehicle_file:=v.yaml']

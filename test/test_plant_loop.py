@@ -17,7 +17,7 @@ from auv_reconfig.core.allocation import Allocator
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import ControlLaw, Plant
 from auv_reconfig.core.rollout import Rollout, initial_state
-from auv_reconfig.ros.sequencer import MissionSequencer, mission_tasks
+from auv_reconfig.core.sequencer import MissionSequencer, mission_tasks
 
 REPO = Path(__file__).resolve().parent.parent
 

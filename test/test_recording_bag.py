@@ -313,7 +313,7 @@ def test_sigkill_mid_write_leaves_readable_file(tmp_path):
 def test_writer_needs_no_rclpy():
     """The writer, reader and report import without rclpy."""
     code = ('import sys\nfrom auv_reconfig.recording import BagWriter, BagReader\n'
-            "import auv_reconfig.report\n"
+            "import auv_reconfig.app.report\n"
             "assert 'rclpy' not in sys.modules, [m for m in sys.modules if 'rcl' in m]\n")
     subprocess.run([sys.executable, '-c', code], check=True, cwd=ROOT)
 

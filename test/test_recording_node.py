@@ -15,6 +15,7 @@ import pytest
 
 from auv_reconfig.nodes.recorder import SUITE_TOPICS, parse_topic_entry, resolve_vehicle
 from auv_reconfig.recording import BagReader, validate
+from auv_reconfig.ros import names
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'bench' / 'bench_recorder.py'
@@ -25,7 +26,7 @@ VEHICLE = ROOT / 'config' / 'vehicles' / 'rsm.yaml'
 def start_recorder(env, out, *params):
     """Start the recorder node process with ROS parameters."""
     args = [sys.executable, '-m', 'auv_reconfig.nodes.recorder', '--ros-args',
-            '-p', f'output:={out}']
+            '-r', '__ns:=/auv', '-p', f'output:={out}']
     for p in params:
         args += ['-p', p]
     return subprocess.Popen(args, env=env, cwd=ROOT, stdout=subprocess.PIPE,
@@ -49,13 +50,14 @@ def stop(proc, sig):
 
 
 def test_topic_entries():
-    """Topic entries parse as '/name[:type]'; the suite list has 12 topics."""
+    """Topic entries parse as 'name[:type]', absolute or relative; the suite's own list."""
     assert parse_topic_entry('/auv/odom') == ('/auv/odom', None)
+    assert parse_topic_entry('auv/odom') == ('auv/odom', None)
     assert parse_topic_entry('/a:std_msgs/Bool') == ('/a', 'std_msgs/msg/Bool')
-    for bad in ('auv/odom', '/', '/a:Bool'):
+    for bad in ('/', '', '/a:Bool', 'a b', '/a//b', '1odom'):
         with pytest.raises(ValueError):
             parse_topic_entry(bad)
-    assert len({parse_topic_entry(e)[0] for e in SUITE_TOPICS}) == 12
+    assert {parse_topic_entry(e)[0] for e in SUITE_TOPICS} == set(names.TOPIC_TYPES)
     assert Path(resolve_vehicle(MISSION)).resolve() == VEHICLE.resolve()
 
 
@@ -77,7 +79,8 @@ def test_records_every_topic_without_loss_and_stores_mission(tmp_path, ros_env):
     with BagReader(out) as bag:
         assert not bag.recovered
         counts = {t: i.count for t, i in bag.topics.items()}
-        assert counts == sent['counts'] == {parse_topic_entry(e)[0]: 300 for e in SUITE_TOPICS}
+        assert counts == sent['counts'] == {names.resolve(parse_topic_entry(e)[0], 'auv'): 300
+                                           for e in SUITE_TOPICS}
         assert bag.attachments['mission.yaml'] == MISSION.read_bytes()
         assert bag.attachments['vehicle.yaml'] == VEHICLE.read_bytes()
         assert bag.metadata['auv_reconfig']['mission_file'] == str(MISSION.resolve())
@@ -86,7 +89,7 @@ def test_records_every_topic_without_loss_and_stores_mission(tmp_path, ros_env):
         qos = bag.topics['/auv/odom'].offered_qos_profiles
         # DDS discovery conveys reliability and durability (history and depth it does not).
         assert 'reliability: reliable' in qos and 'durability: volatile' in qos
-    assert summary['messages'] == 3600
+    assert summary['messages'] == 300 * len(SUITE_TOPICS)
     store = get_typestore(Stores.EMPTY)
     decoded = 0
     with Reader(out) as reader:
@@ -95,14 +98,15 @@ def test_records_every_topic_without_loss_and_stores_mission(tmp_path, ros_env):
         for conn, _, raw in reader.messages():
             store.deserialize_cdr(raw, conn.msgtype)
             decoded += 1
-    assert decoded == 3600
+    assert decoded == 300 * len(SUITE_TOPICS)
 
 
-def test_config_file_lists_the_suite_topics():
-    """config/recorder.yaml and the node's defaults name the same topics."""
+def test_config_file_leaves_the_topics_to_the_names_module():
+    """config/recorder.yaml does not repeat the topic list: one source, ros/names.py."""
     import yaml
     conf = yaml.safe_load((ROOT / 'config' / 'recorder.yaml').read_text())
-    assert conf['recorder']['ros__parameters']['topics'] == list(SUITE_TOPICS)
+    assert 'topics' not in conf['/**/recorder']['ros__parameters']
+    assert list(SUITE_TOPICS) == names.topic_entries()
 
 
 @pytest.mark.system
@@ -111,7 +115,7 @@ def test_sigterm_finalises_the_bag(tmp_path, ros_env):
     out = tmp_path / 'bag'
     exe = ROOT / 'install' / 'auv_reconfig' / 'lib' / 'auv_reconfig' / 'recorder'
     assert exe.is_file(), f'{exe} missing: run tools/setup_env.sh'
-    rec = subprocess.Popen([str(exe), '--ros-args', '--params-file',
+    rec = subprocess.Popen([str(exe), '--ros-args', '-r', '__ns:=/auv', '--params-file',
                             str(ROOT / 'config' / 'recorder.yaml'), '-p', f'output:={out}'],
                            env=ros_env, cwd=tmp_path, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)

@@ -16,6 +16,7 @@ from rclpy.serialization import serialize_message
 
 from auv_reconfig.recording import BagReader, BagWriter, validate
 from auv_reconfig.recording.qos import profile
+from auv_reconfig.ros import names
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'bench' / 'bench_recorder.py'
@@ -201,7 +202,8 @@ def test_round_trip_record_replay_record(tmp_path, ros_env):
 
     def recorder(out):
         return subprocess.Popen([sys.executable, '-m', 'auv_reconfig.nodes.recorder',
-                                 '--ros-args', '-p', f'output:={out}'], env=ros_env, cwd=ROOT,
+                                 '--ros-args', '-r', '__ns:=/auv', '-p', f'output:={out}'],
+                                env=ros_env, cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
     rec = recorder(first)
@@ -225,7 +227,7 @@ def test_round_trip_record_replay_record(tmp_path, ros_env):
     a, b = BagReader(first), BagReader(second)
     assert {t: (i.type, i.count) for t, i in a.topics.items()} == \
         {t: (i.type, i.count) for t, i in b.topics.items()}
-    assert len(a.topics) == 12
+    assert len(a.topics) == len(names.TOPIC_TYPES)
     for topic in a.topics:
         assert [m.data for m in a.messages([topic])] == [m.data for m in b.messages([topic])]
 

@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
+from auv_reconfig.analysis.metrics import hold_fraction, time_weighted_rms
+from auv_reconfig.app.report import main
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.recording import BagWriter
-from auv_reconfig.report import hold_fraction, main, time_weighted_rms
 
 ROOT = Path(__file__).resolve().parent.parent
 VEHICLE = ROOT / 'config' / 'vehicles' / 'rsm.yaml'
@@ -56,7 +57,7 @@ def make_run_bag(path, topics=None, attach=True):
              '/auv/reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
              '/auv/mission_status': 'auv_reconfig_interfaces/msg/MissionStatus',
              '/auv/reconfiguration': 'auv_reconfig_interfaces/msg/ReconfigurationEvent',
-             '/optimizer/progress': 'auv_reconfig_interfaces/msg/OptimizerProgress'}
+             '/auv/optimizer/progress': 'auv_reconfig_interfaces/msg/OptimizerProgress'}
     topics = set(types) if topics is None else set(topics)
     with BagWriter(path) as bag:
         for t, ty in types.items():
@@ -95,7 +96,7 @@ def make_run_bag(path, topics=None, attach=True):
             if t == 11.0:
                 event(t, 'inspect', 1, 1.7, TP)
                 for g in range(5):
-                    put('/optimizer/progress', OptimizerProgress(
+                    put('/auv/optimizer/progress', OptimizerProgress(
                         task_name='inspect', generation=g, generations=5,
                         best_objective=1.0 / (g + 1)), t)
             put('/clock', Clock(clock=_stamp(Odometry(), t).header.stamp), t)
@@ -190,7 +191,7 @@ def test_missing_topics_degrade_with_notes(tmp_path, capsys):
     assert all(t['energy'] is None and t['saturated_percent'] is None for t in m['tasks'])
     notes = ' '.join(m['notes'])
     for missing in ('/auv/allocation_saturated', '/auv/reconfiguration', 'energy',
-                    '/optimizer/progress', '/auv/odom'):
+                    '/auv/optimizer/progress', '/auv/odom'):
         assert missing in notes, missing
     assert 'note:' in printed
     assert [Path(p).name for p in m['plots']] == ['tracking_error.png']
@@ -245,7 +246,7 @@ def test_bad_input_one_line_status_2(tmp_path, setup, match):
         make_run_bag(bag, topics=['/auv/mission_status'])
         (tmp_path / 'v.yaml').write_text('mass: -1\n')
         extra = ['--vehicle', str(tmp_path / 'v.yaml')]
-    r = subprocess.run([sys.executable, '-m', 'auv_reconfig.cli', 'report', str(bag),
+    r = subprocess.run([sys.executable, '-m', 'auv_reconfig.app.cli', 'report', str(bag),
                         '--out', str(tmp_path / 'r'), *extra],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr

@@ -39,7 +39,7 @@ def started():
 
 def _start(tmp_path, ros_env, started):
     out = tmp_path / 'runs'
-    argv = [sys.executable, '-m', 'auv_reconfig.cli', 'mission', '--mission',
+    argv = [sys.executable, '-m', 'auv_reconfig.app.cli', 'mission', '--mission',
             str(write_short_mission(tmp_path)), '--real-time-factor', '1', '--output',
             str(out), '--no-record', '--quiet']
     proc = subprocess.Popen(argv, env=ros_env, cwd=REPO, stdout=subprocess.PIPE,

@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 from test_plant_loop import write_short_mission
 
+from auv_reconfig.core.configuration import config_from_dict
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import fly_task
 from auv_reconfig.core.rollout import Rollout
-from auv_reconfig.ros.conversions import config_from_dict
-from auv_reconfig.ros.sequencer import mission_tasks
+from auv_reconfig.core.sequencer import mission_tasks
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -58,7 +58,7 @@ def bringup_process():
 def test_short_mission_across_processes(tmp_path, ros_env, bringup_process):
     mission_path = write_short_mission(tmp_path)
     out = tmp_path / 'runs'
-    argv = [sys.executable, '-m', 'auv_reconfig.cli', 'mission', '--mission',
+    argv = [sys.executable, '-m', 'auv_reconfig.app.cli', 'mission', '--mission',
             str(mission_path), '--real-time-factor', '0', '--control-rate', '50',
             '--output', str(out), '--no-record', '--quiet', '--timeout', '240']
     t0 = time.monotonic()

@@ -5,6 +5,7 @@ computed-torque gains per DOF and the body-fixed tracking point (seed paper,
 Section 4: the GA's chromosome). The genome is that vector, flattened.
 """
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -192,3 +193,21 @@ def resolve_configuration(vehicle, spec):
     if str(spec).endswith((".yaml", ".yml")):
         return load_configuration_file(spec, vehicle)
     return vehicle.configuration(spec)
+
+
+def config_to_dict(config):
+    """JSON-ready dict of a core configuration, radians and degrees."""
+    return {"name": config.name,
+            "azimuth": [float(v) for v in config.azimuth],
+            "elevation": [float(v) for v in config.elevation],
+            "azimuth_deg": [round(math.degrees(v), 3) for v in config.azimuth],
+            "elevation_deg": [round(math.degrees(v), 3) for v in config.elevation],
+            "kp": [float(v) for v in config.kp], "kd": [float(v) for v in config.kd],
+            "tracking_point": [float(v) for v in config.tracking_point]}
+
+
+def config_from_dict(d):
+    """Inverse of ``config_to_dict``."""
+    return PropulsionConfig(name=d["name"], azimuth=np.array(d["azimuth"]),
+                            elevation=np.array(d["elevation"]), kp=np.array(d["kp"]),
+                            kd=np.array(d["kd"]), tracking_point=np.array(d["tracking_point"]))

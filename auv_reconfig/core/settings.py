@@ -1,6 +1,8 @@
 """GA budget and objective weights, shared by mission files, the CLI, nodes and the optimizer.
 
 Kept apart from ``optimizer`` so that reading a mission does not import the GA.
+``BUDGET_LIMITS`` is the one table of what a budget may be; the mission loader,
+the command line and the Reconfigure service all check against it.
 """
 
 from dataclasses import dataclass
@@ -8,11 +10,43 @@ from dataclasses import dataclass
 import numpy as np
 
 ALGORITHMS = ("ga", "nsga2")
+AGGREGATES = ("mean_worst", "cvar")
+
+# field: (type, lowest, highest)
+BUDGET_LIMITS = {
+    "population": (int, 4, 10000),
+    "generations": (int, 1, 100000),
+    "deadline": (float, 0.0, 86400.0),
+    "seed": (int, 0, 2**32 - 1),
+    "ensemble": (int, 1, 64),
+    "beta": (float, 0.0, 100.0),
+}
+
+
+def check_budget(name, value):
+    """Why ``value`` is not a valid budget field ``name`` (one line), or None."""
+    kind, lo, hi = BUDGET_LIMITS[name]
+    if isinstance(value, bool):
+        return f"{name}: must be a{'n integer' if kind is int else ' number'}, got {value!r}"
+    if kind is int and not isinstance(value, (int, np.integer)):
+        return f"{name}: must be an integer in [{lo}, {hi}], got {value!r}"
+    if not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
+        return f"{name}: must be a number in [{lo}, {hi}], got {value!r}"
+    if not lo <= value <= hi:
+        return f"{name}: must be in [{lo}, {hi}], got {value!r}"
+    return None
 
 
 @dataclass(frozen=True)
 class OptimizerSettings:
-    """GA budget and weights. Raises ValueError naming the field on a bad value."""
+    """GA budget, objective weights and robust-scoring settings.
+
+    ``ensemble`` is the number K of truth plants every candidate is flown on
+    (K = 1: the nominal model only); ``beta`` weighs the worst member in
+    J = mean + β·worst (``aggregate`` "mean_worst") or is the tail fraction's
+    weight in J = (1 − β')·mean + β'·CVaR (``aggregate`` "cvar", β' = min(β, 1)).
+    Raises ValueError naming the field on a bad value.
+    """
 
     population: int = 64
     generations: int = 40
@@ -21,24 +55,25 @@ class OptimizerSettings:
     algorithm: str = "ga"
     w_track: float = 1.0
     w_energy: float = 0.5
+    ensemble: int = 1
+    beta: float = 1.0
+    aggregate: str = "mean_worst"
 
     def __post_init__(self):
-        checks = (
-            ("population", isinstance(self.population, int) and 4 <= self.population <= 10000,
-             "an integer in [4, 10000]"),
-            ("generations", isinstance(self.generations, int)
-             and 1 <= self.generations <= 100000, "an integer in [1, 100000]"),
-            ("deadline", _num(self.deadline) and 0 <= self.deadline <= 86400,
-             "a number of seconds in [0, 86400] (0 = none)"),
-            ("seed", isinstance(self.seed, int) and 0 <= self.seed < 2**32,
-             "an integer in [0, 2^32)"),
-            ("algorithm", self.algorithm in ALGORITHMS, f"one of {', '.join(ALGORITHMS)}"),
-            ("w_track", _num(self.w_track) and self.w_track >= 0, "a number >= 0"),
-            ("w_energy", _num(self.w_energy) and self.w_energy >= 0, "a number >= 0"),
-        )
-        for name, ok, want in checks:
-            if isinstance(getattr(self, name), bool) or not ok:
-                raise ValueError(f"{name}: must be {want}, got {getattr(self, name)!r}")
+        for name in BUDGET_LIMITS:
+            why = check_budget(name, getattr(self, name))
+            if why:
+                raise ValueError(why)
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm: must be one of {', '.join(ALGORITHMS)}, got "
+                             f"{self.algorithm!r}")
+        if self.aggregate not in AGGREGATES:
+            raise ValueError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got "
+                             f"{self.aggregate!r}")
+        for name in ("w_track", "w_energy"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not _num(v) or v < 0:
+                raise ValueError(f"{name}: must be a number >= 0, got {v!r}")
         if self.w_track + self.w_energy <= 0:
             raise ValueError("w_track, w_energy: at least one weight must be > 0")
 

@@ -19,6 +19,7 @@ from std_msgs.msg import Bool
 from auv_reconfig.core.allocation import Allocator
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
+from auv_reconfig.ros import names
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LOOP_QOS
 from auv_reconfig.ros.runner import run
@@ -47,12 +48,12 @@ class AllocatorNode(Node):
         self.rebuilds = 0
         self._state_stamp = -1
         self._wrench = None  # (stamp, tau) waiting for the thruster state of its step
-        self.pub_cmd = self.create_publisher(JointState, '/auv/thruster_command', LOOP_QOS)
-        self.pub_achieved = self.create_publisher(WrenchStamped, '/auv/wrench_achieved',
+        self.pub_cmd = self.create_publisher(JointState, names.THRUSTER_COMMAND, LOOP_QOS)
+        self.pub_achieved = self.create_publisher(WrenchStamped, names.WRENCH_ACHIEVED,
                                                   LOOP_QOS)
-        self.pub_sat = self.create_publisher(Bool, '/auv/allocation_saturated', LOOP_QOS)
-        self.create_subscription(JointState, '/auv/thruster_state', self._on_state, LOOP_QOS)
-        self.create_subscription(WrenchStamped, '/auv/wrench_desired', self._on_wrench,
+        self.pub_sat = self.create_publisher(Bool, names.ALLOCATION_SATURATED, LOOP_QOS)
+        self.create_subscription(JointState, names.THRUSTER_STATE, self._on_state, LOOP_QOS)
+        self.create_subscription(WrenchStamped, names.WRENCH_DESIRED, self._on_wrench,
                                  LOOP_QOS)
         self.get_logger().info(f'allocating for {self.vehicle.name} ({len(self.names)} '
                                'thrusters), following /auv/thruster_state')

@@ -18,10 +18,12 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from auv_reconfig.core.blend import LinearBlend
 from auv_reconfig.core.plant import ControlLaw
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros.params import LinearBlend, Param, declare, resolve_path
+from auv_reconfig.ros import names
+from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LOOP_QOS
 from auv_reconfig.ros.runner import run
 
@@ -60,9 +62,9 @@ class ControllerNode(Node):
         self._now = 0.0  # sim time of the last odometry, s
         self._refs = {}
         self._odom = None  # (stamp_ns, eta, nu) waiting for its reference
-        self.pub = self.create_publisher(WrenchStamped, '/auv/wrench_desired', LOOP_QOS)
-        self.create_subscription(Odometry, '/auv/odom', self._on_odom, LOOP_QOS)
-        self.create_subscription(MultiDOFJointTrajectory, '/auv/reference', self._on_reference,
+        self.pub = self.create_publisher(WrenchStamped, names.WRENCH_DESIRED, LOOP_QOS)
+        self.create_subscription(Odometry, names.ODOM, self._on_odom, LOOP_QOS)
+        self.create_subscription(MultiDOFJointTrajectory, names.REFERENCE, self._on_reference,
                                  LOOP_QOS)
         self.get_logger().info(f'computed torque for {self.vehicle.name}: kp {p["kp"]}, kd '
                                f'{p["kd"]}, tracking point {p["tracking_point"]}, blend {blend} s')

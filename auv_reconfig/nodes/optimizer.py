@@ -30,6 +30,7 @@ from auv_reconfig.core import optimizer as core_optimizer
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
+from auv_reconfig.ros import names
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import STATUS_QOS
 from auv_reconfig.ros.runner import run
@@ -66,11 +67,12 @@ class OptimizerNode(Node):
         self._busy = None  # (task name, UTC start, monotonic start)
         self._cancel = threading.Event()
         self._warm_up()
-        self.pub = self.create_publisher(OptimizerProgress, '/optimizer/progress', STATUS_QOS)
+        self.pub = self.create_publisher(OptimizerProgress, names.private_topic('progress'),
+                                         STATUS_QOS)
         self.group = ReentrantCallbackGroup()
-        self.create_service(Reconfigure, '/optimizer/reconfigure', self._on_request,
-                            callback_group=self.group)
-        self.get_logger().info(f'serving /optimizer/reconfigure for {self.vehicle.name} '
+        srv = self.create_service(Reconfigure, names.private_topic(names.RECONFIGURE),
+                                  self._on_request, callback_group=self.group)
+        self.get_logger().info(f'serving {srv.srv_name} for {self.vehicle.name} '
                                f'({self.threads or numba.config.NUMBA_NUM_THREADS} threads)')
 
     def _warm_up(self):

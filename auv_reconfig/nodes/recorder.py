@@ -8,10 +8,12 @@ and vehicle files are stored in the bag as attachments ``mission.yaml`` and
 bag explains itself: with /auv/reconfiguration and /optimizer/progress it says
 what was decided, why and with which configuration.
 
-A topic entry is ``/name`` (subscribed once a publisher shows its type) or
-``/name:pkg/msg/Type`` (subscribed at once, so nothing published after start-up
-is missed). The subscription QoS follows the publishers' offered QoS as rosbag2
-does: best effort if any publisher is, transient local if all are.
+A topic entry is ``name`` (subscribed once a publisher shows its type) or
+``name:pkg/msg/Type`` (subscribed at once, so nothing published after start-up
+is missed); relative names are resolved in the recorder's namespace, so a
+recorder started beside a vehicle's suite (same namespace) records that vehicle.
+The subscription QoS follows the publishers' offered QoS as rosbag2 does: best
+effort if any publisher is, transient local if all are.
 
 SIGINT and SIGTERM finish the bag (summary, metadata.yaml); after SIGKILL the
 file is readable up to the last completed chunk (at most ``chunk_size`` bytes or
@@ -38,32 +40,27 @@ from rclpy.signals import SignalHandlerOptions
 from auv_reconfig.recording import BagError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
+from auv_reconfig.ros import names
 
-# The suite's topics and types (ARCHITECTURE.md); config/recorder.yaml repeats them.
-SUITE_TOPICS = (
-    '/clock:rosgraph_msgs/msg/Clock',
-    '/auv/odom:nav_msgs/msg/Odometry',
-    '/auv/thruster_state:sensor_msgs/msg/JointState',
-    '/auv/thruster_command:sensor_msgs/msg/JointState',
-    '/auv/thruster_setpoint:sensor_msgs/msg/JointState',
-    '/auv/wrench_desired:geometry_msgs/msg/WrenchStamped',
-    '/auv/wrench_achieved:geometry_msgs/msg/WrenchStamped',
-    '/auv/allocation_saturated:std_msgs/msg/Bool',
-    '/auv/reference:trajectory_msgs/msg/MultiDOFJointTrajectory',
-    '/auv/mission_status:auv_reconfig_interfaces/msg/MissionStatus',
-    '/auv/reconfiguration:auv_reconfig_interfaces/msg/ReconfigurationEvent',
-    '/optimizer/progress:auv_reconfig_interfaces/msg/OptimizerProgress',
-)
+# The suite's topics and types, from the one list of names (relative: resolved in the
+# recorder's namespace, so a recorder beside a vehicle's suite records that vehicle).
+SUITE_TOPICS = tuple(names.topic_entries())
 # Graph topics no run needs in its log.
 _IGNORED = frozenset({'/rosout', '/parameter_events'})
 
 
 def parse_topic_entry(entry):
-    """``'/name'`` or ``'/name:pkg/msg/Type'`` -> (name, type or None); ValueError if bad."""
+    """``'name'`` or ``'name:pkg/msg/Type'`` -> (name, type or None); ValueError if bad.
+
+    ``name`` is absolute (``/clock``) or relative to the recorder's namespace (``odom``).
+    """
     name, sep, type_name = str(entry).strip().partition(':')
-    if not name.startswith('/') or len(name) < 2 or ' ' in name:
-        raise ValueError(f"recorder topic entry must be '/name' or '/name:pkg/msg/Type', "
-                         f'got {entry!r}')
+    body = name.lstrip('/').replace('~/', '')
+    if not body or any(not part or not (part[0].isalpha() or part[0] == '_')
+                       or not all(c.isalnum() or c == '_' for c in part)
+                       for part in body.split('/')):
+        raise ValueError(f"recorder topic entry must be 'name' or 'name:pkg/msg/Type' (name "
+                         f'absolute or relative), got {entry!r}')
     return name, (normalize_type(type_name) if sep else None)
 
 
@@ -104,7 +101,8 @@ class Recorder(Node):
         self.declare_parameter('output', '', d(description='bag directory to create; '
                                                  "'' = runs/<UTC timestamp>/bag"))
         self.declare_parameter('topics', list(SUITE_TOPICS),
-                               d(description="'/name' or '/name:pkg/msg/Type' entries"))
+                               d(description="'name' or 'name:pkg/msg/Type' entries; "
+                                 'relative names are resolved in the recorder namespace'))
         self.declare_parameter('record_all', False,
                                d(description='also record every topic discovered'))
         self.declare_parameter('discovery_period', 0.2,
@@ -127,7 +125,7 @@ class Recorder(Node):
         self._wanted = {}
         for entry in p('topics').value or []:
             name, type_name = parse_topic_entry(entry)
-            self._wanted[name] = type_name
+            self._wanted[self.resolve_topic_name(name)] = type_name
         output = str(p('output').value) or default_output()
         mission = str(p('mission_file').value)
         vehicle = str(p('vehicle_file').value) or (resolve_vehicle(mission) if mission else '')

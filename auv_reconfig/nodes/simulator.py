@@ -38,6 +38,7 @@ from auv_reconfig.core.plant import Plant
 from auv_reconfig.core.rollout import initial_state
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
+from auv_reconfig.ros import names
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
 from auv_reconfig.ros.runner import run
@@ -147,16 +148,16 @@ class SimulatorNode(Node):
         self._sent_at = 0.0
         self._anchor = None  # (wall, sim) for real-time pacing
 
-        self.pub_state = self.create_publisher(JointState, '/auv/thruster_state', LOOP_QOS)
-        self.pub_odom = self.create_publisher(Odometry, '/auv/odom', LOOP_QOS)
-        self.pub_clock = self.create_publisher(ClockMsg, '/clock', LOOP_QOS)
-        self.create_subscription(JointState, '/auv/thruster_command', self._on_command,
+        self.pub_state = self.create_publisher(JointState, names.THRUSTER_STATE, LOOP_QOS)
+        self.pub_odom = self.create_publisher(Odometry, names.ODOM, LOOP_QOS)
+        self.pub_clock = self.create_publisher(ClockMsg, names.CLOCK, LOOP_QOS)
+        self.create_subscription(JointState, names.THRUSTER_COMMAND, self._on_command,
                                  LOOP_QOS)
-        self.create_subscription(JointState, '/auv/thruster_setpoint', self._on_setpoint,
+        self.create_subscription(JointState, names.THRUSTER_SETPOINT, self._on_setpoint,
                                  LATCHED_QOS)
-        self.create_subscription(MissionStatus, '/auv/mission_status', self._on_status,
+        self.create_subscription(MissionStatus, names.MISSION_STATUS, self._on_status,
                                  STATUS_QOS)
-        self.create_service(Trigger, '/simulator/reset', self._on_reset)
+        self.create_service(Trigger, names.private_topic(names.RESET), self._on_reset)
         # Wall-clock timers: with use_sim_time they would wait on the /clock this node
         # itself publishes, and the watchdog could never fire while the loop is stuck.
         steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -38,11 +38,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.mission import load_mission
+from auv_reconfig.core.sequencer import MissionSequencer, mission_tasks
 from auv_reconfig.ros import conversions as cv
+from auv_reconfig.ros import names
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
 from auv_reconfig.ros.runner import run
-from auv_reconfig.ros.sequencer import MissionSequencer, mission_tasks
 from auv_reconfig_interfaces.msg import (
     MissionStatus,
     PropulsionConfig,
@@ -51,6 +52,15 @@ from auv_reconfig_interfaces.msg import (
     TaskSpec,
 )
 from auv_reconfig_interfaces.srv import Reconfigure
+
+
+def _node_name(value):
+    parts = str(value).strip('/').split('/')
+    if not value or not all(p and (p[0].isalpha() or p[0] == '_')
+                            and all(c.isalnum() or c == '_' for c in p) for p in parts):
+        return f'must be a node name (letters, digits, _; / between namespaces), got {value!r}'
+    return None
+
 
 PARAMS = [
     Param('mission_file', '', 'mission YAML (absolute, or relative to the cwd or the package '
@@ -83,6 +93,13 @@ PARAMS = [
     Param('abort_error', 20.0, 'm: tracking error that aborts the mission', lo=0.1,
           hi=1000.0),
     Param('results_file', '', 'JSON file for the per-task results (empty: none)'),
+    Param('optimizer_node', names.OPTIMIZER, 'node name (relative to this namespace) of the '
+          'optimizer whose ~/reconfigure this supervisor calls', read_only=True,
+          check=_node_name),
+    Param('controller_node', names.CONTROLLER, 'node name of the controller whose gains this '
+          'supervisor sets', read_only=True, check=_node_name),
+    Param('simulator_node', names.SIMULATOR, 'node name of the simulator whose current this '
+          'supervisor sets', read_only=True, check=_node_name),
 ]
 
 
@@ -128,22 +145,25 @@ class SupervisorNode(Node):
         self._last_wall = None
         self._now = 0.0
 
-        self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, '/auv/reference',
+        self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, names.REFERENCE,
                                              LOOP_QOS)
-        self.pub_setpoint = self.create_publisher(JointState, '/auv/thruster_setpoint',
+        self.pub_setpoint = self.create_publisher(JointState, names.THRUSTER_SETPOINT,
                                                   LATCHED_QOS)
-        self.pub_status = self.create_publisher(MissionStatus, '/auv/mission_status',
+        self.pub_status = self.create_publisher(MissionStatus, names.MISSION_STATUS,
                                                 STATUS_QOS)
-        self.pub_event = self.create_publisher(ReconfigurationEvent, '/auv/reconfiguration',
+        self.pub_event = self.create_publisher(ReconfigurationEvent, names.RECONFIGURATION,
                                                LATCHED_QOS)
-        self.client = self.create_client(Reconfigure, '/optimizer/reconfigure')
+        self.client = self.create_client(Reconfigure, names.private(p['optimizer_node'],
+                                                                     names.RECONFIGURE))
         # Atomically: a configuration is applied whole or not at all.
-        self.ctrl_params = self.create_client(SetParametersAtomically,
-                                              '/controller/set_parameters_atomically')
-        self.sim_params = self.create_client(SetParametersAtomically,
-                                             '/simulator/set_parameters_atomically')
-        self.create_subscription(JointState, '/auv/thruster_state', self._on_state, LOOP_QOS)
-        self.create_subscription(Odometry, '/auv/odom', self._on_odom, LOOP_QOS)
+        self.ctrl_params = self.create_client(
+            SetParametersAtomically, names.private(p['controller_node'],
+                                                   'set_parameters_atomically'))
+        self.sim_params = self.create_client(
+            SetParametersAtomically, names.private(p['simulator_node'],
+                                                   'set_parameters_atomically'))
+        self.create_subscription(JointState, names.THRUSTER_STATE, self._on_state, LOOP_QOS)
+        self.create_subscription(Odometry, names.ODOM, self._on_odom, LOOP_QOS)
         self.create_timer(0.1, self._on_wall_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'mission {self.mission.name}: {len(tasks)} tasks '
@@ -455,7 +475,7 @@ class SupervisorNode(Node):
                'control_rate_hz': 1.0 / self.seq.tasks[0].dt,
                'supervisor_period_ms': {'mean': float(periods.mean()),
                                         'p99': float(np.percentile(periods, 99))},
-               'tasks': [r.to_dict(cv.config_to_dict) for r in self.seq.records]}
+               'tasks': [r.to_dict() for r in self.seq.records]}
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(out, indent=2))

@@ -391,21 +391,3 @@ def fitness_from_msg(msg):
     return {'ise': msg.tracking_ise, 'rms': msg.tracking_rms, 'energy': msg.energy,
             'saturation': msg.saturation, 'objective': msg.objective,
             'diverged': bool(msg.diverged)}
-
-
-def config_to_dict(config):
-    """JSON-ready dict of a core configuration, radians and degrees."""
-    return {'name': config.name,
-            'azimuth': [float(v) for v in config.azimuth],
-            'elevation': [float(v) for v in config.elevation],
-            'azimuth_deg': [round(math.degrees(v), 3) for v in config.azimuth],
-            'elevation_deg': [round(math.degrees(v), 3) for v in config.elevation],
-            'kp': [float(v) for v in config.kp], 'kd': [float(v) for v in config.kd],
-            'tracking_point': [float(v) for v in config.tracking_point]}
-
-
-def config_from_dict(d):
-    """Inverse of ``config_to_dict``."""
-    return PropulsionConfig(name=d['name'], azimuth=np.array(d['azimuth']),
-                            elevation=np.array(d['elevation']), kp=np.array(d['kp']),
-                            kd=np.array(d['kd']), tracking_point=np.array(d['tracking_point']))

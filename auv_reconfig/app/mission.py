@@ -13,7 +13,7 @@ The run goes to ``<output>/<UTC timestamp>/``: node logs, the run's parameter
 overrides per node (``params/``), ``results.json``
 (supervisor), ``loop_stats.json`` (simulator), ``summary.json`` and, when the
 recorder executable is installed, ``bag/`` plus the report of
-``auv_reconfig.report``. At the end a per-task table is printed: configuration
+``auv-reconfig report``. At the end a per-task table is printed: configuration
 chosen, tracking RMS and energy of the distributed run, the in-process rollout
 of the same configuration from the same initial state, the fixed
 configuration's figures (vehicle baseline, in-process rollout), and the
@@ -21,7 +21,6 @@ control-loop and reconfiguration timings.
 """
 
 import argparse
-import importlib.util
 import json
 import math
 import os
@@ -34,12 +33,14 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-NODES = ('optimizer', 'simulator', 'controller', 'allocator', 'supervisor')
-RECORDER = 'recorder'
+from auv_reconfig.ros import names
+
+NODES = names.NODES
+RECORDER = names.RECORDER
 PACKAGE = 'auv_reconfig'
 STOP_TIMEOUTS = (5.0, 3.0, 2.0)  # s after SIGINT, SIGTERM, SIGKILL
 # Log line of a node that is ready: the ones started before it wait for it.
-READY_MARKERS = {'optimizer': 'serving /optimizer/reconfigure', RECORDER: 'recording '}
+READY_MARKERS = {'optimizer': 'serving ', RECORDER: 'recording '}
 
 
 class BringupError(Exception):
@@ -92,21 +93,21 @@ def _fmt(value):
     return str(value)
 
 
-def node_command(prefix, name, overrides, run_params=None):
-    """Argv of one node: executable, its params file, then this run's overrides.
+def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAULT_NAMESPACE):
+    """Argv of one node: executable, namespace, its params file, then this run's overrides.
 
     With ``run_params`` (a path) the overrides are written there as a second
     parameter file (a record of the run, and the run folder on every child's
     command line); otherwise they go as ``-p name:=value``.
     """
-    argv = [str(executable(prefix, name)), '--ros-args', '--params-file',
-            str(params_file(prefix, name))]
+    argv = [str(executable(prefix, name)), '--ros-args', '-r',
+            f'__ns:=/{namespace.strip("/")}', '--params-file', str(params_file(prefix, name))]
     if run_params is not None:
         import yaml
 
         values = {k: ([float(x) for x in v] if isinstance(v, (list, tuple)) else v)
                   for k, v in overrides.items()}
-        Path(run_params).write_text(yaml.safe_dump({name: {'ros__parameters': values}}))
+        Path(run_params).write_text(yaml.safe_dump({f'/**/{name}': {'ros__parameters': values}}))
         return argv + ['--params-file', str(run_params)]
     for key, value in overrides.items():
         argv += ['-p', f'{key}:={_fmt(value)}']
@@ -242,7 +243,7 @@ def _check_args(args):
 def plan(args, prefix, run_dir):
     """(mission, tasks, {node: overrides}) of this run; validates the mission first."""
     from auv_reconfig.core.mission import load_mission
-    from auv_reconfig.ros.sequencer import mission_tasks
+    from auv_reconfig.core.sequencer import mission_tasks
 
     mission_path = Path(args.mission) if args.mission else (
         prefix / 'share' / PACKAGE / 'config' / 'missions' / 'tidal_turbine.yaml')
@@ -356,9 +357,9 @@ def run(args):
     summary = summarise(mission, tasks, run_dir, wall)
     if summary is not None:
         print(format_table(summary))
-    if record and bag_dir.exists() and importlib.util.find_spec('auv_reconfig.report'):
+    if record and bag_dir.exists():
         try:
-            from auv_reconfig import report
+            from auv_reconfig.app import report
 
             report.main([str(bag_dir), '--output', str(run_dir)])
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
@@ -371,8 +372,8 @@ def summarise(mission, tasks, run_dir, wall):
     """Per-task figures of the run with the in-process comparisons; writes summary.json."""
     import numpy as np
 
+    from auv_reconfig.core.configuration import config_from_dict
     from auv_reconfig.core.rollout import Rollout
-    from auv_reconfig.ros.conversions import config_from_dict
 
     try:
         results = json.loads((run_dir / 'results.json').read_text())

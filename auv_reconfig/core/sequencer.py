@@ -30,7 +30,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from auv_reconfig.core.plant import TaskMetrics, tracking_error
+from .configuration import config_to_dict
+from .plant import TaskMetrics, tracking_error
 
 PHASES = ('request', 'apply', 'settle', 'run', 'done')
 
@@ -87,8 +88,8 @@ class TaskRecord:
         """Wall s from the optimizer request to its answer."""
         return self.wall_answer - self.wall_request
 
-    def to_dict(self, config_to_dict):
-        """JSON-ready dict (configurations through ``config_to_dict``)."""
+    def to_dict(self):
+        """JSON-ready dict of the record (configurations as ``config_to_dict``)."""
         m = self.metrics
         return {
             'index': self.index, 'name': self.name, 'kind': self.kind, 'steps': self.steps,

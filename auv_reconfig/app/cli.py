@@ -8,21 +8,21 @@ import importlib
 import sys
 
 COMMANDS = {
-    "optimize": ("auv_reconfig.offline", "optimize_main",
-                 "find the best configuration for one task of a mission"),
-    "simulate": ("auv_reconfig.offline", "simulate_main",
-                 "run a whole mission in-process, fixed or reconfigured"),
-    "results": ("auv_reconfig.offline", "results_main",
-                "write results/reconfiguration.md and the convergence plot"),
-    "mission": ("auv_reconfig.bringup", "main",
-                "run the mission across the separate node processes, recorded"),
-    "report": ("auv_reconfig.report", "main", "print metrics and plot a recorded bag"),
+    "optimize": ("auv_reconfig.app.optimize", "find the best configuration for one task of a "
+                 "mission"),
+    "simulate": ("auv_reconfig.app.simulate", "run a whole mission in-process, fixed or "
+                 "reconfigured"),
+    "results": ("auv_reconfig.app.results", "write results/reconfiguration.md and the "
+                "convergence plot"),
+    "mission": ("auv_reconfig.app.mission", "run the mission across the separate node "
+                "processes, recorded"),
+    "report": ("auv_reconfig.app.report", "print metrics and plot a recorded bag"),
 }
 
 
 def _usage():
     lines = ["usage: auv-reconfig <command> [options]", "", "commands:"]
-    lines += [f"  {name:<10} {help_}" for name, (_, _, help_) in COMMANDS.items()]
+    lines += [f"  {name:<10} {help_}" for name, (_, help_) in COMMANDS.items()]
     lines += ["", "auv-reconfig <command> --help for the options of one command"]
     return "\n".join(lines)
 
@@ -38,8 +38,8 @@ def main(argv=None):
         print(f"auv-reconfig: unknown command {name!r} (commands: {', '.join(COMMANDS)})",
               file=sys.stderr)
         return 2
-    module, func, _ = COMMANDS[name]
-    return getattr(importlib.import_module(module), func)(rest)
+    module, _ = COMMANDS[name]
+    return importlib.import_module(module).main(rest)
 
 
 if __name__ == "__main__":

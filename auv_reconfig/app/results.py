@@ -13,14 +13,16 @@ it performs now:
 
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .core.mission import load_mission
-from .core.optimizer import OptimizerSettings, optimize
-from .core.search import cmaes_search, random_search
+from auv_reconfig.app.common import DEFAULT_MISSION, Parser, bounded, budget_type, run_command
+from auv_reconfig.core.mission import load_mission
+from auv_reconfig.core.optimizer import OptimizerSettings, optimize
+from auv_reconfig.core.search import cmaes_search, random_search
 
 
 def _mean_std(values):
@@ -30,14 +32,12 @@ def _mean_std(values):
 
 def results(argv):
     """Run the study and write the report; returns the exit status."""
-    from .offline import DEFAULT_MISSION, _budget, _Parser
-
-    p = _Parser(prog="auv-reconfig results", description=__doc__.splitlines()[0])
+    p = Parser(prog="auv-reconfig results", description=__doc__.splitlines()[0])
     p.add_argument("--mission", default=DEFAULT_MISSION)
     p.add_argument("--output-dir", default="results")
-    p.add_argument("--seeds", type=_budget(int, 1, 100), default=5)
-    p.add_argument("--population", type=_budget(int, 4, 10000), default=64)
-    p.add_argument("--generations", type=_budget(int, 1, 100000), default=40)
+    p.add_argument("--seeds", type=bounded(int, 1, 100), default=5)
+    p.add_argument("--population", type=budget_type("population"), default=64)
+    p.add_argument("--generations", type=budget_type("generations"), default=40)
     args = p.parse_args(argv)
     mission = load_mission(args.mission)
     vehicle = mission.vehicle
@@ -155,3 +155,8 @@ def _plot(study, budget, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def main(argv=None):
+    """Entry point of ``auv-reconfig results``."""
+    return run_command("auv-reconfig results", results, sys.argv[1:] if argv is None else argv)

@@ -1,0 +1,219 @@
+"""A recorded run as data: a rosbag2 MCAP bag's suite topics, decoded, on one sim-time axis.
+
+Reads any rosbag2 MCAP bag carrying the suite's topics, decoded from the bag's
+own message definitions with ``mcap_ros2`` (no ROS installation needed). The
+suite's names are relative (``auv_reconfig.ros.names``), so a bag holds them
+under the vehicle's namespace (``/auv/odom``); the namespace is found from the
+bag, or given when a bag holds several vehicles. Time is sim time: header
+stamps where messages have them, else the log time mapped through /clock.
+No rclpy here: the report and the bring-up's summary use it on any machine.
+"""
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from auv_reconfig.recording import BagError, BagReader
+from auv_reconfig.ros import names
+
+# Report keys of the suite topics (relative names, or absolute ones by convention).
+TOPICS = {
+    'clock': names.CLOCK,
+    'odom': names.ODOM,
+    'state': names.THRUSTER_STATE,
+    'command': names.THRUSTER_COMMAND,
+    'setpoint': names.THRUSTER_SETPOINT,
+    'saturated': names.ALLOCATION_SATURATED,
+    'integral': names.CONTROL_INTEGRAL,
+    'reference': names.REFERENCE,
+    'status': names.MISSION_STATUS,
+    'reconfiguration': names.RECONFIGURATION,
+    'faults': names.FAULTS,
+    'progress': names.OPTIMIZER_PROGRESS,
+    'diagnostics': names.DIAGNOSTICS,
+}
+
+
+class ReportError(ValueError):
+    """Input a run cannot be read from (bad vehicle file, several vehicles, unwritable output)."""
+
+
+def bag_namespace(topics, namespace=None):
+    """The namespace of the suite's topics in a bag (``''`` for the root one).
+
+    ``topics`` are the bag's topic names. With ``namespace`` given it is checked;
+    otherwise it is the one namespace under which the bag holds suite topics
+    (ReportError naming the candidates when there are several).
+    """
+    relative = [t for t in TOPICS.values() if not t.startswith('/')]
+    if namespace is not None:
+        ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        if not any(names.resolve(t, ns) in topics for t in relative):
+            raise ReportError(f'no suite topics under namespace {ns or "/"!r} in the bag')
+        return ns
+    found = sorted({t[:-len(rel) - 1] for t in topics for rel in relative
+                    if t.endswith('/' + rel)})
+    if len(found) > 1:
+        raise ReportError('the bag holds suite topics under several namespaces '
+                          f'({", ".join(n or "/" for n in found)}): choose one with --namespace')
+    return found[0] if found else ''
+
+
+def _stamp_ns(msg):
+    header = getattr(msg, 'header', None)
+    if header is None:
+        return 0
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+class TimeBase:
+    """Log time (ns) -> sim time (ns), from /clock or stamped messages; identity if none."""
+
+    def __init__(self, log_ns, sim_ns):
+        order = np.argsort(log_ns, kind='stable')
+        self.log = np.asarray(log_ns, dtype=np.int64)[order]
+        self.sim = np.maximum.accumulate(np.asarray(sim_ns, dtype=np.float64)[order]) \
+            if len(order) else np.zeros(0)
+
+    def __call__(self, log_ns):
+        """Sim time in ns of log time(s) ``log_ns`` (float)."""
+        if len(self.log) < 2:
+            return np.asarray(log_ns, dtype=np.float64)
+        return np.interp(np.asarray(log_ns, dtype=np.float64), self.log.astype(np.float64),
+                         self.sim)
+
+
+@dataclass
+class Series:
+    """Messages of one topic: sim times (s since the run start) and decoded messages."""
+
+    t: np.ndarray
+    msgs: list
+
+    def __len__(self):
+        return len(self.msgs)
+
+
+@dataclass
+class RunData:
+    """A bag's suite topics, decoded, on one sim-time axis (s from the first message)."""
+
+    bag: str
+    series: dict
+    notes: list
+    mission: dict | None
+    vehicle: object | None
+    t0_ns: float = 0.0
+    namespace: str = ''
+
+    def topic(self, key):
+        """Full name in this bag of the topic of ``key`` (see TOPICS)."""
+        return names.resolve(TOPICS[key], self.namespace)
+
+    def has(self, key):
+        """True when the bag had messages on the topic of ``key`` (see TOPICS)."""
+        return key in self.series and len(self.series[key]) > 0
+
+
+def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
+    """Read a bag into :class:`RunData`; BagError / ReportError for unusable input."""
+    notes = []
+    bag = BagReader(path)
+    if bag.recovered:
+        notes.append('bag was not closed (recorder killed?): read up to its last complete '
+                     'chunk')
+    ns = bag_namespace(bag.topics, namespace)
+    full = {key: names.resolve(rel, ns) for key, rel in TOPICS.items()}
+    keys = {topic: key for key, topic in full.items()
+            if topic in bag.topics and bag.topics[topic].count > 0}
+    raw = {key: [] for key in keys.values()}
+    for m, msg in bag.decoded(list(keys)):  # one pass over the chunks for every topic
+        raw[keys[m.topic]].append((m.log_time, msg))
+    if not raw:
+        raise BagError(f'{bag.mcap_path}: none of the suite topics '
+                       f'({", ".join(full.values())}) is in this bag')
+    # Sim time from /clock when recorded, else from stamped odometry or status.
+    pairs = []
+    if 'clock' in raw:
+        pairs = [(lt, m.clock.sec * 1_000_000_000 + m.clock.nanosec) for lt, m in raw['clock']]
+    else:
+        for key in ('odom', 'state', 'status'):
+            pairs = [(lt, _stamp_ns(m)) for lt, m in raw.get(key, []) if _stamp_ns(m) > 0]
+            if pairs:
+                break
+    timebase = TimeBase([p[0] for p in pairs], [p[1] for p in pairs])
+    sim = {}
+    for key, items in raw.items():
+        t = []
+        for lt, m in items:
+            s = _stamp_ns(m)
+            t.append(float(s) if s > 0 else float(timebase(lt)))
+        sim[key] = np.asarray(t)
+    t0 = min(float(v.min()) for v in sim.values() if len(v))
+    series = {k: Series((sim[k] - t0) * 1e-9, [m for _, m in raw[k]]) for k in raw}
+    mission = _load_mission_yaml(bag, mission_file, notes)
+    vehicle = _load_vehicle(bag, vehicle_file, notes)
+    return RunData(str(bag.mcap_path), series, notes, mission, vehicle, t0, ns)
+
+
+def _load_mission_yaml(bag, mission_file, notes):
+    if mission_file is not None:
+        try:
+            return yaml.safe_load(Path(mission_file).read_text(encoding='utf-8'))
+        except (OSError, yaml.YAMLError) as exc:
+            raise ReportError(f'{mission_file}: cannot read the mission ({exc})') from None
+    data = bag.attachments.get('mission.yaml')
+    if data is None:
+        notes.append('no mission file in the bag: the turbine is not drawn')
+        return None
+    try:
+        loaded = yaml.safe_load(data)
+    except yaml.YAMLError:
+        notes.append('the mission file stored in the bag is not valid YAML')
+        return None
+    return loaded if isinstance(loaded, dict) else None
+
+
+def _load_vehicle(bag, vehicle_file, notes):
+    from auv_reconfig.core.vehicle import load_vehicle
+
+    if vehicle_file is not None:
+        try:
+            return load_vehicle(vehicle_file)
+        except (OSError, ValueError) as exc:
+            raise ReportError(str(exc)) from None
+    data = bag.attachments.get('vehicle.yaml')
+    if data is None:
+        notes.append('no vehicle file in the bag (give --vehicle): energy not computed')
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / 'vehicle.yaml'
+        path.write_bytes(data)
+        try:
+            return load_vehicle(path)
+        except (OSError, ValueError) as exc:
+            notes.append(f'the vehicle file stored in the bag is unusable ({exc}): '
+                         'energy not computed')
+            return None
+
+
+def joint_table(series, suffix, attr):
+    """(thruster names, (K, N) array) of ``attr`` for joints ``<thruster>_<suffix>``.
+
+    A joint missing from a message gives NaN at that sample.
+    """
+    names = []
+    for m in series.msgs:
+        for j in m.name:
+            if j.endswith('_' + suffix) and j[:-len(suffix) - 1] not in names:
+                names.append(j[:-len(suffix) - 1])
+    out = np.full((len(series.msgs), len(names)), np.nan)
+    for k, m in enumerate(series.msgs):
+        values = getattr(m, attr)
+        for idx, j in enumerate(m.name):
+            if j.endswith('_' + suffix) and idx < len(values):
+                out[k, names.index(j[:-len(suffix) - 1])] = values[idx]
+    return names, out

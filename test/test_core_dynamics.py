@@ -29,7 +29,6 @@ What is tested and why
 No ROS is imported. Random inputs come from seeded generators.
 """
 
-import inspect
 from dataclasses import replace
 from pathlib import Path
 
@@ -37,7 +36,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auv_reconfig.core import control, kernels, math3d, rollout
+from auv_reconfig.core import control, kernels, math3d, packs
 from auv_reconfig.core.thrusters import control_matrix
 from auv_reconfig.core.vehicle import load_vehicle
 
@@ -67,85 +66,49 @@ def _conservative(vehicle, r_g):
                    r_b=np.array(r_g, float), volume=vehicle.m / vehicle.rho)
 
 
-# Shapes of the kernels' scratch arguments by parameter name ("m": state size 12 + N).
-# The tests build scratch from the compiled functions' signatures so that they test
-# the arithmetic, not the current layout of the scratch list.
-_SCRATCH_SHAPES = {"k1": "m", "k2": "m", "k3": "m", "k4": "m", "xt": "m", "R": (3, 3),
-                   "f6": (6,), "t6": (6,), "s3": (7, 3), "tr": (6,)}
+def _p(params):
+    """The PlantParams fields the plant kernels take, in their order (after the wrench)."""
+    return (params.Minv, params.Io, params.added_mass, params.d_lin, params.d_quad,
+            params.r_g, params.r_b, params.m, params.W, params.B)
 
 
-def _params(func):
-    return list(inspect.signature(getattr(func, "py_func", func)).parameters)
+def _model_forces_kernel(params, eta, nu):
+    """kernels.forces: C(ν)ν + D(ν)ν + g(η) as a (6,) array."""
+    c = np.cos(eta[3:5])
+    s = np.sin(eta[3:5])
+    p = params
+    return np.array(kernels.forces(c[0], s[0], c[1], s[1], *np.asarray(nu, dtype=float), p.Io,
+                                   p.added_mass, p.d_lin, p.d_quad, p.r_g, p.r_b, p.m, p.W,
+                                   p.B))
 
 
-def _scratch(func, after, m=6):
-    """Zeroed scratch for the parameters of kernel ``func`` that follow ``after``."""
-    names = _params(func)
-    out = []
-    for name in names[names.index(after) + 1:]:
-        shape = _SCRATCH_SHAPES[name]
-        out.append(np.zeros(m if shape == "m" else shape))
-    return out
-
-
-def _pose_argument(func, eta):
-    """First argument of a kernel that takes the pose: η itself or its trig values."""
-    first = _params(func)[0]
-    if first == "tr":
-        tr = np.empty(6)
-        kernels.trig(np.ascontiguousarray(eta, dtype=float), tr)
-        return tr
-    assert first == "eta", f"{func.__name__}: unexpected first parameter {first!r}"
-    return np.ascontiguousarray(eta, dtype=float)
-
-
-def _model_forces_kernel(pack, eta, nu):
-    """kernels.model_forces(η, ν) as a plain function."""
-    out = np.empty(6)
-    kernels.model_forces(_pose_argument(kernels.model_forces, eta),
-                         np.ascontiguousarray(nu, dtype=float), pack.mass, pack.vec,
-                         pack.scal, out, *_scratch(kernels.model_forces, "out"))
-    return out
-
-
-def _call_by_name(func, values, m=6):
-    """Call kernel ``func`` with ``values`` by parameter name and fresh scratch for the rest."""
-    args = []
-    for name in _params(func):
-        if name in values:
-            args.append(values[name])
-        else:
-            shape = _SCRATCH_SHAPES[name]  # a KeyError here means a new, unknown argument
-            args.append(np.zeros(m if shape == "m" else shape))
-    return func(*args)
-
-
-def _computed_torque_kernel(pack, eta, nu, ref_p, ref_v, ref_a, kp, kd, r_p, v_c):
+def _computed_torque_kernel(params, eta, nu, ref_p, ref_v, ref_a, kp, kd, r_p, v_c, w=None):
     """kernels.computed_torque as a plain function returning (τ_d, e)."""
     c = np.ascontiguousarray
     tau, err = np.empty(6), np.empty(6)
-    _call_by_name(kernels.computed_torque, dict(
-        eta=c(eta, dtype=float), nu=c(nu, dtype=float), ref_p=c(ref_p), ref_v=c(ref_v),
-        ref_a=c(ref_a), kp=c(kp), kd=c(kd), rp=c(r_p), v_c=c(v_c, dtype=float),
-        mass=pack.mass, vec=pack.vec, scal=pack.scal, tau_d=tau, err=err))
+    p = params
+    kernels.computed_torque(c(eta, dtype=float), c(nu, dtype=float), c(ref_p), c(ref_v),
+                            c(ref_a), c(kp), c(kd), np.zeros(6) if w is None else c(w), c(r_p),
+                            c(v_c, dtype=float), p.M, p.Io, p.added_mass, p.d_lin, p.d_quad,
+                            p.r_g, p.r_b, p.m, p.W, p.B, tau, err, np.zeros((3, 3)),
+                            np.zeros(6), np.zeros(6), np.zeros((2, 3)), np.zeros(6))
     return tau, err
 
 
 class KernelPlant:
-    """One vehicle stepped by the compiled kernels, with its scratch made once."""
+    """One vehicle stepped by the compiled kernels (state (η, ν, T)), scratch made once."""
 
     def __init__(self, vehicle, azimuth=None, elevation=None, Bm=None):  # noqa: N803
-        self.pack = rollout.pack_vehicle(vehicle)
-        n = self.pack.n
+        self.params = packs.plant_params(vehicle)
+        self.tau_t = vehicle.thrusters.time_constant
+        n = vehicle.thrusters.n
         if Bm is None:
             azimuth = np.zeros(n) if azimuth is None else azimuth
             elevation = np.zeros(n) if elevation is None else elevation
-            Bm = control_matrix(self.pack.positions, azimuth, elevation)  # noqa: N806
+            Bm = control_matrix(vehicle.thrusters.positions, azimuth, elevation)  # noqa: N806
         self.Bm = np.ascontiguousarray(Bm, dtype=float)
         self.n = self.Bm.shape[1]
-        m = 12 + self.n
-        self._step_scratch = _scratch(kernels.rk4_step, "n", m)
-        self._derivative_scratch = _scratch(kernels.plant_derivative, "xdot", m)
+        self._scratch = [np.zeros(12) for _ in range(5)] + [np.zeros(6) for _ in range(3)]
 
     def state(self, eta=None, nu=None, thrust=None):
         """Full kernel state (η, ν, T) with zeros where not given."""
@@ -159,20 +122,25 @@ class KernelPlant:
         return x
 
     def step(self, x, u_cmd, v_c, dt):
-        """Advance ``x`` in place by one RK4 step."""
-        p = self.pack
-        kernels.rk4_step(x, np.ascontiguousarray(u_cmd, dtype=float), self.Bm,
-                         np.ascontiguousarray(v_c, dtype=float), dt, p.mass, p.vec, p.scal,
-                         self.n, *self._step_scratch)
+        """Advance ``x`` in place by one RK4 step, thrust by the exact lag."""
+        k1, k2, k3, k4, xt, tau0, taua, tau = self._scratch
+        u = np.ascontiguousarray(u_cmd, dtype=float)
+        eff = np.ones(self.n)
+        e_half, e_full = np.exp(-0.5 * dt / self.tau_t), np.exp(-dt / self.tau_t)
+        body, thrust = x[:12], x[12:]
+        kernels.thrust_wrenches(self.Bm, thrust, u, eff, self.n, tau0, taua)
+        kernels.rk4_step(body, tau0, taua, e_half, e_full, np.ascontiguousarray(v_c, float),
+                         dt, *_p(self.params), k1, k2, k3, k4, xt, tau)
+        kernels.lag_thrust(thrust, u, eff, e_full, self.n)
 
     def derivative(self, x, u_cmd, v_c):
-        """ẋ from ``kernels.plant_derivative``."""
-        p = self.pack
-        xdot = np.empty_like(x)
-        kernels.plant_derivative(x, np.ascontiguousarray(u_cmd, dtype=float), self.Bm,
-                                 np.ascontiguousarray(v_c, dtype=float), p.mass, p.vec,
-                                 p.scal, self.n, xdot, *self._derivative_scratch)
-        return xdot
+        """ẋ of (η, ν) from ``kernels.plant_derivative`` under τ = B T; the lag's Ṫ appended."""
+        xdot = np.empty(12)
+        tau = self.Bm @ x[12:]
+        kernels.plant_derivative(np.ascontiguousarray(x[:12]), tau,
+                                 np.ascontiguousarray(v_c, dtype=float), *_p(self.params),
+                                 xdot)
+        return np.r_[xdot, (np.asarray(u_cmd, float) - x[12:]) / self.tau_t]
 
 
 def _random_state(rng, angle=1.0, speed=1.0):
@@ -466,7 +434,7 @@ def test_damping_only_removes_energy(vehicles, name):
 def test_model_forces_kernel_matches_numpy(vehicles, name, generic):
     """kernels.model_forces = C(ν)ν + D(ν)ν + g(η) (round-off level agreement)."""
     vehicle = _generic(vehicles[name]) if generic else vehicles[name]
-    pack = rollout.pack_vehicle(vehicle)
+    pack = packs.plant_params(vehicle)
     rng = np.random.default_rng(40)
     for _ in range(30):
         eta, nu = _random_state(rng, angle=1.5, speed=2.0)
@@ -478,7 +446,7 @@ def test_model_forces_kernel_matches_numpy(vehicles, name, generic):
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
 @pytest.mark.parametrize("generic", [False, True], ids=["shipped", "offaxis_cg_cb"])
 def test_plant_derivative_kernel_matches_numpy(vehicles, name, generic):
-    """kernels.plant_derivative = (J(η)ν, Vehicle.dynamics, thrust lag) with a current."""
+    """kernels.plant_derivative = (J(η)ν, Vehicle.dynamics) under τ = B T, with a current."""
     vehicle = _generic(vehicles[name]) if generic else vehicles[name]
     rng = np.random.default_rng(41)
     n = vehicle.thrusters.n
@@ -492,8 +460,6 @@ def test_plant_derivative_kernel_matches_numpy(vehicles, name, generic):
         eta_dot, nu_dot = vehicle.dynamics(eta, nu, plant.Bm @ thrust, v_c)
         assert_allclose(xdot[:6], eta_dot, atol=1e-12 * max(1.0, np.abs(eta_dot).max()))
         assert_allclose(xdot[6:12], nu_dot, atol=1e-12 * max(1.0, np.abs(nu_dot).max()))
-        assert_allclose(xdot[12:], (u_cmd - thrust) / vehicle.thrusters.time_constant,
-                        rtol=1e-14)
 
 
 @pytest.mark.parametrize("name", VEHICLE_NAMES)
@@ -506,7 +472,7 @@ def test_computed_torque_kernel_matches_numpy(vehicles, name, generic):
     ~1e-10, so 1e-6 relative still catches any wrong term of the closed form.
     """
     vehicle = _generic(vehicles[name]) if generic else vehicles[name]
-    pack = rollout.pack_vehicle(vehicle)
+    pack = packs.plant_params(vehicle)
     rng = np.random.default_rng(42)
     for _ in range(30):
         eta, nu = _random_state(rng, angle=1.0, speed=1.0)

@@ -30,6 +30,7 @@ from numpy.testing import assert_allclose
 
 from auv_reconfig.core import control, rollout
 from auv_reconfig.core.mission import load_mission
+from auv_reconfig.core.thrusters import control_matrix
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MISSION = REPO_ROOT / "config" / "missions" / "tidal_turbine.yaml"
@@ -163,9 +164,9 @@ def test_metrics_equal_those_recomputed_from_the_trace(heavy_mission):
     assert r.energy[0] == pytest.approx(power.sum() * task.dt, rel=1e-9)
     assert r.saturation[0] == pytest.approx(trace.saturated.mean(), abs=1e-12)
     # The logged wrench is the one the commands make.
-    b = rollout.prepare_candidates(rollout.pack_vehicle(vehicle), vehicle.allocation_weights,
-                                   _saturating(vehicle.configuration("heavy")).to_vector()[None])
-    assert_allclose(trace.tau, trace.command @ b[0][0].T, atol=1e-9)
+    cfg = _saturating(vehicle.configuration("heavy"))
+    b = control_matrix(vehicle.thrusters.positions, cfg.azimuth, cfg.elevation)
+    assert_allclose(trace.tau, trace.command @ b.T, atol=1e-9)
 
 
 @pytest.mark.parametrize("task_name", TASK_NAMES)

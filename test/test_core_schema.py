@@ -98,11 +98,11 @@ def test_wrong_type(tmp_path):
 
 
 def test_negative_mass(tmp_path):
-    """``mass: -3.0`` must be > 0."""
+    """``mass: -3.0`` is below the plausible range (>= 0.1 kg)."""
     path = _vehicle_copy(tmp_path, lambda d: d.update(mass=-3.0))
     error = _error(load_vehicle, path)
     _check(error, path, "mass", -3.0)
-    assert "> 0" in str(error)
+    assert ">= 0.1" in str(error)
 
 
 def test_wrong_length_vector(tmp_path):

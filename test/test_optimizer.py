@@ -144,8 +144,9 @@ def test_divergent_candidates_are_penalised_not_fatal(problem):
     wild[2 * n + 6:2 * n + 12] = 0.0
     nan = x.copy()
     nan[2 * n] = np.nan
-    f_track, f_energy, total, r = Scorer(vehicle, task, OptimizerSettings()).objectives(
+    f_track, f_energy, total, r, done = Scorer(vehicle, task, OptimizerSettings()).objectives(
         np.array([x, wild, nan]))
+    assert done == 3
     assert np.all(np.isfinite(total))
     assert r.saturation[1] > 0.5 and total[1] > total[0] + 1.0
     assert r.diverged[2] and total[2] > 1e3

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auv_reconfig.core.plant import Plant, _Call, fly_task
+from auv_reconfig.core.plant import Plant, fly_task
 from auv_reconfig.core.rollout import Rollout, initial_state
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.thrusters import control_matrix
@@ -44,7 +44,7 @@ def test_stepped_plant_is_the_rollout(vehicle, kind):
     assert metrics.steps == task.steps
     assert_allclose(metrics.rms, result.rms[0], rtol=1e-9)
     assert_allclose(metrics.energy, result.energy[0], rtol=1e-9)
-    assert_allclose(plant.x, result.final[0], rtol=1e-9, atol=1e-12)
+    assert_allclose(plant.x, result.final[0, :plant.x.size], rtol=1e-9, atol=1e-12)
 
 
 def test_servo_is_rate_limited_first_order(vehicle):
@@ -109,15 +109,3 @@ def test_commands_are_clipped_and_reset_restarts_time(vehicle):
     assert plant.time == 0.0
     assert_allclose(plant.eta, [1.0, 2.0, 3.0, 0.0, 0.0, 0.5])
     assert not plant.diverged()
-
-
-def test_kernel_binding_refuses_unknown_arguments():
-    """A kernel argument that is neither an input nor known scratch is an error, not a guess."""
-
-    def fake(x, n, k1, mystery):
-        return None
-
-    call = _Call(lambda x, n, k1, R: (x, n, k1.shape, R.shape), {'x', 'n'}, 16)
-    assert call(x=1, n=2) == (1, 2, (16,), (3, 3))
-    with pytest.raises(TypeError, match='mystery'):
-        _Call(fake, {'x', 'n'}, 16)

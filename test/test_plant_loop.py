@@ -73,16 +73,20 @@ def fly(mission, tasks, choose):
                       base.elevation)
     seq = MissionSequencer(vehicle, tasks, base, settle_time=2.0, start_tolerance=0.05,
                            settle_timeout=60.0, angle_tolerance=math.radians(0.2))
-    gains = np.r_[base.kp, base.kd, base.tracking_point]
+    cfg = base
     current = np.asarray(tasks[0].current, dtype=float)
     ref = (x0[:6], np.zeros(6), np.zeros(6))
+    w = np.zeros(6)
     for _ in range(200000):
         alloc.set_angles(plant.azimuth, plant.elevation)
-        tau, _ = law(plant.x[:6], plant.x[6:12], *ref, gains[:6], gains[6:12], gains[12:],
-                     current)
-        u = alloc.solve(tau).thrust
+        tau, e = law(plant.x[:6], plant.x[6:12], *ref, cfg.kp, cfg.kd, cfg.tracking_point,
+                     current, w)
+        result = alloc.solve(tau)
+        u = result.thrust
         ref, actions = seq.step(plant.time, plant.eta, plant.nu, plant.thrust, plant.azimuth,
-                                plant.elevation, wall=0.0)
+                                plant.elevation, wall=0.0, integral=w)
+        # The controller's integral action, as in the node: frozen on saturated steps.
+        w = law.integrate(w, e, cfg.ki, dt, result.saturated)
         for action, arg in actions:
             if action == 'request':
                 plant.set_current(arg.current)
@@ -91,7 +95,6 @@ def fly(mission, tasks, choose):
                 _, cfg = seq.answer(config is not None, config, 'test', wall=0.0,
                                     t=plant.time)
                 plant.set_angle_targets(cfg.azimuth, cfg.elevation)
-                gains = np.r_[cfg.kp, cfg.kd, cfg.tracking_point]
         if seq.phase == 'done':
             return seq
         plant.step(u)
@@ -115,7 +118,8 @@ def test_every_task_flown_with_the_rollouts_tracking(mission):
         assert rec.metrics.steps == task.steps == rec.steps
         assert rec.angle_error <= math.radians(0.2)
         assert rec.t_start - rec.t_change >= 2.0  # servos and settling take time
-        same = Rollout(vehicle, task).run([rec.config], x0=np.array(rec.x0))
+        same = Rollout(vehicle, task).run([rec.config], x0=np.array(rec.x0),
+                                          w0=np.array(rec.w0))
         assert rec.metrics.rms == pytest.approx(same.rms[0], rel=0.02)
         assert rec.metrics.energy == pytest.approx(same.energy[0], rel=0.05)
     # The first task needed the big servo move from the baseline (90 deg of elevation).

@@ -64,7 +64,7 @@ def results(argv):
             b, tr = random_search(vehicle, task, fixed, budget, args.population, seed=seed)
             rnd.append(b)
             traces["random"].append(tr)
-            b, tr = cmaes_search(vehicle, task, fixed, budget, args.population, seed=seed)
+            b, tr = cmaes_search(vehicle, task, fixed, budget, seed=seed)
             cma_.append(b)
             traces["CMA-ES"].append(tr)
             print(f"{task.name} seed {seed}: GA {ga[-1]:.3f}  random {rnd[-1]:.3f}  "

@@ -45,14 +45,20 @@ class AllocationResult:
 
 
 class Allocator:
-    """Allocation for one thruster configuration; rebuild when the angles change."""
+    """Allocation for one thruster configuration; rebuild when the angles change.
 
-    def __init__(self, thrusters, weights, azimuth, elevation):
+    ``efficiency`` (N,) is what the allocator knows of each thruster's health:
+    its column of B is scaled by it, so a thruster declared dead (0) is given
+    no thrust and a degraded one is asked for what it can still deliver.
+    """
+
+    def __init__(self, thrusters, weights, azimuth, elevation, efficiency=None):
         self.thrusters = thrusters
         self.weights = np.ascontiguousarray(weights, dtype=float)
         self.u_min = np.ascontiguousarray(thrusters.u_min)
         self.u_max = np.ascontiguousarray(thrusters.u_max)
         n = thrusters.n
+        self.efficiency = np.ones(n) if efficiency is None else np.array(efficiency, float)
         self._scratch = (np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
                          np.empty(n, dtype=np.int64), np.empty(n), np.empty((n, n)),
                          np.empty(n))
@@ -63,9 +69,18 @@ class Allocator:
         self.azimuth = np.array(azimuth, dtype=float)
         self.elevation = np.array(elevation, dtype=float)
         self.B = np.ascontiguousarray(control_matrix(self.thrusters.positions, self.azimuth,
-                                                     self.elevation))
+                                                     self.elevation) * self.efficiency)
         Pm, H = allocation_matrices(self.B, self.weights)  # noqa: N806
         self.Pm, self.H = np.ascontiguousarray(Pm), np.ascontiguousarray(H)
+
+    def set_efficiency(self, efficiency):
+        """Rebuild for new known thruster efficiencies (N,), 0..1."""
+        eff = np.array(efficiency, dtype=float).reshape(-1)
+        if eff.shape != (self.thrusters.n,) or not np.all((eff >= 0) & (eff <= 1)):
+            raise ValueError(f"efficiency: needs {self.thrusters.n} values in [0, 1], got "
+                             f"{eff.tolist()}")
+        self.efficiency = eff
+        self.set_angles(self.azimuth, self.elevation)
 
     def solve(self, tau_d):
         """Allocate the desired wrench ``tau_d`` (6,)."""

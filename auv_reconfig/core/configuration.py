@@ -2,18 +2,30 @@
 
 A configuration is every thruster's orientation (azimuth, elevation), the
 computed-torque gains per DOF and the body-fixed tracking point (seed paper,
-Section 4: the GA's chromosome). The genome is that vector, flattened.
+Section 4: the GA's chromosome), plus the integral gains K_i of the control
+law's integral action. The genome is that vector, flattened, except that K_i
+enters as the ratio ρ = K_i / (K_p K_d) per DOF: the error dynamics
+e⃛ + K_d ë + K_p ė + K_i e = 0 are stable exactly when K_i < K_p K_d (Routh),
+so a genome with ρ < 1 never asks for an unstable loop, whatever its K_p, K_d.
 """
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .schema import ConfigError, Fields
 
-_CONFIG_FIELDS = {"azimuth_deg", "elevation_deg", "kp", "kd", "tracking_point", "description"}
-_SEARCH_FIELDS = {"kp", "kd", "tracking_point_min", "tracking_point_max"}
+_CONFIG_FIELDS = {"azimuth_deg", "elevation_deg", "kp", "kd", "ki", "tracking_point",
+                  "description"}
+_SEARCH_FIELDS = {"kp", "kd", "ki_ratio", "tracking_point_min", "tracking_point_max"}
+DEFAULT_KI_RATIO = (0.0, 0.5)  # genome bounds of K_i / (K_p K_d): half the Routh limit
+GENOME_EXTRA = 21  # genes besides the 2N angles: kp, kd, ki ratio (6 each), r_p (3)
+
+
+def genome_size(n_thrusters):
+    """Genes of a configuration of ``n_thrusters`` thrusters."""
+    return 2 * n_thrusters + GENOME_EXTRA
 
 
 @dataclass(frozen=True)
@@ -28,6 +40,8 @@ class PropulsionConfig:
         Computed-torque gains per DOF, 1/s^2 and 1/s.
     tracking_point : ndarray (3,)
         Body FRD point whose error is regulated, m.
+    ki : ndarray (6,)
+        Integral gains per DOF, 1/s^3 (0: the seed's PD computed torque).
     """
 
     name: str
@@ -36,20 +50,22 @@ class PropulsionConfig:
     kp: np.ndarray
     kd: np.ndarray
     tracking_point: np.ndarray
+    ki: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
     def to_vector(self):
-        """Flat genome (az..., el..., kp(6), kd(6), r_p(3))."""
+        """Flat genome (az..., el..., kp(6), kd(6), K_i/(K_p K_d) (6), r_p(3))."""
         return np.concatenate([self.azimuth, self.elevation, self.kp, self.kd,
-                               self.tracking_point])
+                               ki_ratio(self.ki, self.kp, self.kd), self.tracking_point])
 
     @classmethod
     def from_vector(cls, x, n_thrusters, name="candidate"):
         """Inverse of ``to_vector``."""
         x = np.asarray(x, dtype=float)
         n = n_thrusters
-        return cls(name=name, azimuth=x[:n].copy(), elevation=x[n:2 * n].copy(),
-                   kp=x[2 * n:2 * n + 6].copy(), kd=x[2 * n + 6:2 * n + 12].copy(),
-                   tracking_point=x[2 * n + 12:2 * n + 15].copy())
+        kp, kd = x[2 * n:2 * n + 6].copy(), x[2 * n + 6:2 * n + 12].copy()
+        return cls(name=name, azimuth=x[:n].copy(), elevation=x[n:2 * n].copy(), kp=kp, kd=kd,
+                   ki=x[2 * n + 12:2 * n + 18] * kp * kd,
+                   tracking_point=x[2 * n + 18:2 * n + 21].copy())
 
     def renamed(self, name):
         """The same configuration under another name."""
@@ -62,13 +78,21 @@ class PropulsionConfig:
             "elevation_deg": [round(float(v), 4) for v in np.degrees(self.elevation)],
             "kp": [round(float(v), 6) for v in self.kp],
             "kd": [round(float(v), 6) for v in self.kd],
+            "ki": [round(float(v), 6) for v in self.ki],
             "tracking_point": [round(float(v), 6) for v in self.tracking_point],
         }
 
 
+def ki_ratio(ki, kp, kd):
+    """K_i / (K_p K_d) per DOF (0 where K_p K_d = 0): the genome form of the integral gains."""
+    den = np.asarray(kp, dtype=float) * np.asarray(kd, dtype=float)
+    ki = np.asarray(ki, dtype=float)
+    return np.divide(ki, den, out=np.zeros_like(ki), where=den > 0)
+
+
 @dataclass(frozen=True)
 class SearchBounds:
-    """Box bounds of the genome, shape (2N + 15,) each."""
+    """Box bounds of the genome, shape (2N + 21,) each."""
 
     lower: np.ndarray
     upper: np.ndarray
@@ -97,11 +121,17 @@ def load_configuration(f: Fields, thrusters, name="configuration"):
                 raise f.error(f"{key}[{i}]", f"outside the bounds of thruster "
                               f"{thrusters.names[i]} [{a:g}, {b:g}]", v)
     az, el = np.radians(az_deg), np.radians(el_deg)
+    kp = np.array(f.vector("kp", 6, lo=0.0, hi=100.0))
+    kd = np.array(f.vector("kd", 6, lo=0.0, hi=100.0))
+    ki = np.array(f.vector("ki", 6, default=[0.0] * 6, lo=0.0, hi=1000.0))
+    bad = np.flatnonzero((ki > 0) & (ki >= kp * kd))
+    if bad.size:
+        i = int(bad[0])
+        raise f.error(f"ki[{i}]", f"must be below kp*kd = {kp[i] * kd[i]:g} (the stability "
+                      "limit of the integral loop)", float(ki[i]))
     return PropulsionConfig(
-        name=name, azimuth=az, elevation=el,
-        kp=np.array(f.vector("kp", 6, lo=0.0)),
-        kd=np.array(f.vector("kd", 6, lo=0.0)),
-        tracking_point=np.array(f.vector("tracking_point", 3)),
+        name=name, azimuth=az, elevation=el, kp=kp, kd=kd, ki=ki,
+        tracking_point=np.array(f.vector("tracking_point", 3, lo=-100.0, hi=100.0)),
     )
 
 
@@ -109,8 +139,10 @@ def load_search_bounds(f: Fields, thrusters):
     """Genome bounds: thruster angle bounds plus the ``search`` block of the vehicle file."""
     f.reject_unknown(_SEARCH_FIELDS)
     parts = {}
-    for key in ("kp", "kd"):
-        lo, hi = f.vector(key, 2, lo=0.0)
+    for key, default, top in (("kp", None, 100.0), ("kd", None, 100.0),
+                              ("ki_ratio", DEFAULT_KI_RATIO, 0.99)):
+        args = (key, 2) if default is None else (key, 2, list(default))
+        lo, hi = f.vector(*args, lo=0.0, hi=top)
         if lo > hi:
             raise f.error(key, "min must not exceed max", [lo, hi])
         parts[key] = (np.full(6, lo), np.full(6, hi))
@@ -120,9 +152,9 @@ def load_search_bounds(f: Fields, thrusters):
         raise f.error("tracking_point_min", "must not exceed tracking_point_max",
                       [list(r_lo), list(r_hi)])
     lower = np.concatenate([thrusters.az_min, thrusters.el_min, parts["kp"][0],
-                            parts["kd"][0], r_lo])
+                            parts["kd"][0], parts["ki_ratio"][0], r_lo])
     upper = np.concatenate([thrusters.az_max, thrusters.el_max, parts["kp"][1],
-                            parts["kd"][1], r_hi])
+                            parts["kd"][1], parts["ki_ratio"][1], r_hi])
     return SearchBounds(lower=lower, upper=upper)
 
 
@@ -144,7 +176,7 @@ def check_configuration(config, vehicle, source="configuration"):
             if not a - 1e-9 <= v <= c + 1e-9:
                 raise ConfigError(source, f"{key}[{i}]", f"outside the bounds of thruster "
                                   f"{t.names[i]} [{a:.4g}, {c:.4g}] rad", float(v), True)
-    for key in ("kp", "kd"):
+    for key in ("kp", "kd", "ki"):
         value = np.asarray(getattr(config, key))
         if value.shape != (6,) or np.any(value < 0):
             raise ConfigError(source, key, "needs 6 gains >= 0", list(value.ravel()), True)
@@ -203,6 +235,7 @@ def config_to_dict(config):
             "azimuth_deg": [round(math.degrees(v), 3) for v in config.azimuth],
             "elevation_deg": [round(math.degrees(v), 3) for v in config.elevation],
             "kp": [float(v) for v in config.kp], "kd": [float(v) for v in config.kd],
+            "ki": [float(v) for v in config.ki],
             "tracking_point": [float(v) for v in config.tracking_point]}
 
 
@@ -210,4 +243,5 @@ def config_from_dict(d):
     """Inverse of ``config_to_dict``."""
     return PropulsionConfig(name=d["name"], azimuth=np.array(d["azimuth"]),
                             elevation=np.array(d["elevation"]), kp=np.array(d["kp"]),
-                            kd=np.array(d["kd"]), tracking_point=np.array(d["tracking_point"]))
+                            kd=np.array(d["kd"]), ki=np.array(d.get("ki", [0.0] * 6)),
+                            tracking_point=np.array(d["tracking_point"]))

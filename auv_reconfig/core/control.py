@@ -3,7 +3,9 @@
     τ_d = M (ν̇*) + C(ν)ν + D(ν)ν + g(η)
 
 where ν̇* is the body acceleration that gives the tracking point's pose
-η_p = (p + R r_p, Θ) the acceleration η̈_d + K_d ė + K_p e, e = η_d − η_p
+η_p = (p + R r_p, Θ) the acceleration η̈_d + K_d ė + K_p e + w, e = η_d − η_p,
+w = Σ K_i e dt the integral action (it takes up what the model misses: a wrong
+current estimate, a mismatched damping or buoyancy)
 (per-DOF gains; feedback linearisation in the NED frame, Fossen 2011,
 sec. 12.3). With an exact model and unbounded thrust the
 error obeys ë + K_d ė + K_p e = 0 in every DOF: natural frequency √K_p and
@@ -31,17 +33,21 @@ def tracking_point_pose(eta, nu, r_p):
 
 
 def computed_torque(vehicle, eta, nu, eta_d, eta_d_dot, eta_d_ddot, kp, kd, r_p,
-                    v_c=(0.0, 0.0, 0.0)):
+                    v_c=(0.0, 0.0, 0.0), w=None):
     """Desired body wrench τ_d (6,) and the error e (6,, yaw wrapped).
 
     ``v_c`` is the controller's estimate of the constant NED current: the model
     terms are taken at ν_r = ν − ν_c and the acceleration asked of ν_r is
-    ν̇* + (ω × ν_c, 0), so a correctly estimated current is cancelled.
+    ν̇* + (ω × ν_c, 0), so a correctly estimated current is cancelled. ``w``
+    (6,) is the integral acceleration Σ K_i e dt added to the commanded one
+    (integral action; its update and anti-windup are the loop's, see ``kernels``).
     """
     pose, rate = tracking_point_pose(eta, nu, r_p)
     e = eta_d - pose
     e[3:] = wrap_angle(e[3:])
     a_star = eta_d_ddot + kd * (eta_d_dot - rate) + kp * e
+    if w is not None:
+        a_star = a_star + w
     phi, theta = eta[3], eta[4]
     T = Tzyx(phi, theta)  # noqa: N806
     theta_dot = T @ nu[3:]

@@ -1,19 +1,33 @@
-"""Compiled closed-loop kernels: plant, computed-torque law, allocation, RK4, rollout.
+"""Compiled closed-loop kernels, one vehicle at a time: plant, control law, allocation, RK4.
 
 These are the equations of ``vehicle``, ``control`` and ``allocation`` written
-out for numba, so the optimiser can simulate a whole population per call
-(``rollout_batch``, parallel over candidates) and the simulator and allocator
-nodes can step one vehicle with the very same arithmetic. Nothing is allocated
-inside the step loop: scratch arrays are made once per candidate.
+out for numba. The single-step functions are what the nodes run (the simulator
+steps the *truth* plant with ``rk4_step``; the controller node calls
+``computed_torque`` with the *nominal* model; the allocator ``allocate``), and
+``rollout_batch`` loops them over a task for many lanes (candidate × ensemble
+member), one lane per ``prange`` iteration. ``vkernels`` is the optimiser's
+population-vectorised copy of ``rollout_batch``; this scalar loop is its
+compiled test oracle (and the numpy model in ``rollout.reference_rollout`` the
+oracle of both).
 
-Parameter packs (built by ``rollout.pack_vehicle``):
+Parameter packs (``PlantParams``, ``LaneParams``, ``TaskRef``; built in
+``rollout``) are NamedTuples with named fields, so no index is magic.
 
-``mass``   (4, 6, 6): M, M⁻¹, I_o (top-left 3×3), spare
-``vec``    (8, 6): diag(M_A), d_lin, d_quad, allocation weights, r_g|r_b, ...
-``scal``   (8,): m, W, B, thrust lag τ_T, k_f, k_r, regularisation λ, heading scale ℓ
+Thrust lag, exactly: with the command u held over a step (zero-order hold) a
+thruster's thrust T obeys Ṫ = (ε u − T)/τ_T (ε its efficiency), so
+T(s) = a + (T₀ − a) e^{−s/τ_T}, a = ε u, at every instant s of the step. The
+RK4 stages of the body dynamics evaluate that closed form instead of
+integrating T, so the loop is stable for any dt/τ_T (an explicit RK4 on T
+diverges beyond dt/τ_T ≈ 2.79).
+
+Integral action: the control law adds w to the commanded acceleration of the
+tracking point, w = Σ K_i e dt (an "integral acceleration", per DOF). It is
+frozen on steps whose allocation saturates (conditional integration: no windup
+while the thrusters cannot deliver) and clamped to ±``integral_limit``.
 """
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -27,7 +41,84 @@ INLINE = dict(JIT, inline="always")
 DIVERGENCE_SPEED = 20.0  # m/s or rad/s: beyond this a candidate has blown up
 DIVERGENCE_ERROR = 100.0  # m
 
+# Columns of rollout_batch's ``out`` (one row per lane).
+OUT_ISE, OUT_ENERGY, OUT_SAT, OUT_STATUS, OUT_DONE = 0, 1, 2, 3, 4
+OUT_ISE_ORIGIN, OUT_ISE_BOW, OUT_MAX_ROLL, OUT_MAX_PITCH, OUT_MAX_ERROR = 5, 6, 7, 8, 9
+OUT_FIELDS = 10
+STATUS_COMPLETED, STATUS_DIVERGED, STATUS_TRUNCATED = 0.0, 1.0, 2.0
 
+
+class PlantParams(NamedTuple):
+    """Rigid-body and hydrodynamic parameters of one model (truth or nominal).
+
+    Arrays in body FRD about the body origin. For a batch of models every field
+    gains a leading axis (K, ...) and the scalars become (K,) arrays.
+    """
+
+    M: np.ndarray  # (6, 6) total mass matrix M_RB + M_A, kg and kg m^2
+    Minv: np.ndarray  # (6, 6) its inverse
+    Io: np.ndarray  # (3, 3) inertia about the body origin, kg m^2
+    added_mass: np.ndarray  # (6,) diag(M_A)
+    d_lin: np.ndarray  # (6,) linear damping
+    d_quad: np.ndarray  # (6,) quadratic damping
+    r_g: np.ndarray  # (3,) CG, m
+    r_b: np.ndarray  # (3,) CB, m
+    m: float  # mass, kg
+    W: float  # weight, N
+    B: float  # buoyancy, N
+
+
+class ControlParams(NamedTuple):
+    """What the control law and the metrics need besides the nominal model."""
+
+    wdof: np.ndarray  # (6,) allocation weights per DOF
+    u_min: np.ndarray  # (N,) thrust command bounds, N
+    u_max: np.ndarray  # (N,)
+    integral_limit: np.ndarray  # (6,) |w| bound, m/s^2 and rad/s^2
+    bow: np.ndarray  # (3,) body point whose error is also reported, m
+    tau_t: float  # thrust lag time constant, s
+    k_f: float  # power coefficients, W/N^1.5 ahead ...
+    k_r: float  # ... and astern
+    heading_scale: float  # m/rad: a heading error counts like this much position error
+
+
+class TaskRef(NamedTuple):
+    """The task as the loop sees it: reference of the tracking point and the current estimate."""
+
+    ref_p: np.ndarray  # (S, 6) η_d
+    ref_v: np.ndarray  # (S, 6) η̇_d
+    ref_a: np.ndarray  # (S, 6) η̈_d
+    v_c: np.ndarray  # (3,) the controller's estimate of the NED current, m/s
+    dt: float  # s
+
+
+class LaneParams(NamedTuple):
+    """Per-lane inputs of ``rollout_batch`` (L lanes = candidates × ensemble members)."""
+
+    member: np.ndarray  # (L,) int: which truth model (row of the batched PlantParams)
+    B_alloc: np.ndarray  # (L, 6, N) the allocator's B: angles it believes, known efficiency
+    Pm: np.ndarray  # (L, N, 6) its weighted pseudo-inverse
+    H: np.ndarray  # (L, N, N) its Hessian BᵀW²B + λI
+    B_truth: np.ndarray  # (L, 6, N) the plant's B: true angles
+    eff: np.ndarray  # (L, N) true thrust efficiency (fault × thrust-coefficient factor)
+    kp: np.ndarray  # (L, 6)
+    kd: np.ndarray  # (L, 6)
+    ki: np.ndarray  # (L, 6)
+    rp: np.ndarray  # (L, 3) tracking point, m
+    x0: np.ndarray  # (L, 12) initial (η, ν)
+    thrust0: np.ndarray  # (L, N) initial thrust; NaN: start at the first command
+    w0: np.ndarray  # (L, 6) initial integral acceleration
+
+
+class Truth(NamedTuple):
+    """The truth models of an ensemble: batched plant parameters, currents, sensor noise."""
+
+    plant: PlantParams  # fields with a leading member axis (K, ...)
+    v_c: np.ndarray  # (K, 3) true NED current, m/s
+    noise: np.ndarray  # (K, S, 12) measurement noise added to (η, ν); (K, 0, 12): none
+
+
+# -- small pieces ----------------------------------------------------------------------------
 @nb.njit(**INLINE)
 def trig(eta, tr):
     """Fill tr = (cos φ, sin φ, cos θ, sin θ, cos ψ, sin ψ), computed once per state."""
@@ -55,67 +146,56 @@ def rot(tr, R):  # noqa: N803
 
 
 @nb.njit(**INLINE)
-def forces(cphi, sphi, cth, sth, u, v, w, p, q, r, mass, vec, scal):  # noqa: N803
+def forces(cphi, sphi, cth, sth, u, v, w, p, q, r, Io, am, dl, dq, rg, rb, m, W, Bf):  # noqa: N803
     """C(ν)ν + D(ν)ν + g(η) as a 6-tuple of scalars (kept in registers when inlined).
 
     Rigid body: linear-velocity-independent C_RB (Fossen 2011, eq. 3.60); added
     mass: C_A of a diagonal M_A (eq. 3.46), (−A1 × ω, −A1 × v − A2 × ω);
-    damping linear plus quadratic; restoring g(η) (eq. 4.6).
+    damping linear plus quadratic; restoring g(η) (eq. 4.6). ``Io`` inertia about
+    the origin, ``am``/``dl``/``dq`` diagonal added mass and damping, ``rg``/``rb``
+    CG and CB, ``m`` mass, ``W``/``Bf`` weight and buoyancy.
     """
-    m = scal[0]
-    W = scal[1]  # noqa: N806
-    Bf = scal[2]  # noqa: N806
-    xg, yg, zg = vec[4, 0], vec[4, 1], vec[4, 2]
-    xb, yb, zb = vec[4, 3], vec[4, 4], vec[4, 5]
+    xg, yg, zg = rg[0], rg[1], rg[2]
+    xb, yb, zb = rb[0], rb[1], rb[2]
     wxv0 = q * w - r * v
     wxv1 = r * u - p * w
     wxv2 = p * v - q * u
     rgxw0 = yg * r - zg * q
     rgxw1 = zg * p - xg * r
     rgxw2 = xg * q - yg * p
-    iw0 = mass[2, 0, 0] * p + mass[2, 0, 1] * q + mass[2, 0, 2] * r
-    iw1 = mass[2, 1, 0] * p + mass[2, 1, 1] * q + mass[2, 1, 2] * r
-    iw2 = mass[2, 2, 0] * p + mass[2, 2, 1] * q + mass[2, 2, 2] * r
-    a10, a11, a12 = vec[0, 0] * u, vec[0, 1] * v, vec[0, 2] * w
-    a20, a21, a22 = vec[0, 3] * p, vec[0, 4] * q, vec[0, 5] * r
+    iw0 = Io[0, 0] * p + Io[0, 1] * q + Io[0, 2] * r
+    iw1 = Io[1, 0] * p + Io[1, 1] * q + Io[1, 2] * r
+    iw2 = Io[2, 0] * p + Io[2, 1] * q + Io[2, 2] * r
+    a10, a11, a12 = am[0] * u, am[1] * v, am[2] * w
+    a20, a21, a22 = am[3] * p, am[4] * q, am[5] * r
     wb = W - Bf
     mx = xg * W - xb * Bf
     my = yg * W - yb * Bf
     mz = zg * W - zb * Bf
     f0 = (m * (wxv0 - (q * rgxw2 - r * rgxw1)) - (a11 * r - a12 * q)
-          + (vec[1, 0] + vec[2, 0] * abs(u)) * u + wb * sth)
+          + (dl[0] + dq[0] * abs(u)) * u + wb * sth)
     f1 = (m * (wxv1 - (r * rgxw0 - p * rgxw2)) - (a12 * p - a10 * r)
-          + (vec[1, 1] + vec[2, 1] * abs(v)) * v - wb * cth * sphi)
+          + (dl[1] + dq[1] * abs(v)) * v - wb * cth * sphi)
     f2 = (m * (wxv2 - (p * rgxw1 - q * rgxw0)) - (a10 * q - a11 * p)
-          + (vec[1, 2] + vec[2, 2] * abs(w)) * w - wb * cth * cphi)
+          + (dl[2] + dq[2] * abs(w)) * w - wb * cth * cphi)
     f3 = (m * (yg * wxv2 - zg * wxv1) - (iw1 * r - iw2 * q)
           - (a11 * w - a12 * v) - (a21 * r - a22 * q)
-          + (vec[1, 3] + vec[2, 3] * abs(p)) * p - my * cth * cphi + mz * cth * sphi)
+          + (dl[3] + dq[3] * abs(p)) * p - my * cth * cphi + mz * cth * sphi)
     f4 = (m * (zg * wxv0 - xg * wxv2) - (iw2 * p - iw0 * r)
           - (a12 * u - a10 * w) - (a22 * p - a20 * r)
-          + (vec[1, 4] + vec[2, 4] * abs(q)) * q + mz * sth + mx * cth * cphi)
+          + (dl[4] + dq[4] * abs(q)) * q + mz * sth + mx * cth * cphi)
     f5 = (m * (xg * wxv1 - yg * wxv0) - (iw0 * q - iw1 * p)
           - (a10 * v - a11 * u) - (a20 * q - a21 * p)
-          + (vec[1, 5] + vec[2, 5] * abs(r)) * r - mx * cth * sphi - my * sth)
+          + (dl[5] + dq[5] * abs(r)) * r - mx * cth * sphi - my * sth)
     return f0, f1, f2, f3, f4, f5
 
 
 @nb.njit(**INLINE)
-def model_forces(tr, nu, mass, vec, scal, out):
-    """Set out = C(ν)ν + D(ν)ν + g(η) (6,); ``tr`` holds the trig values of η (``trig``)."""
-    f = forces(tr[0], tr[1], tr[2], tr[3], nu[0], nu[1], nu[2], nu[3], nu[4], nu[5], mass,
-               vec, scal)
-    for i in range(6):
-        out[i] = f[i]
-
-
-@nb.njit(**INLINE)
-def plant_derivative(x, u_cmd, Bm, v_c, mass, vec, scal, n, xdot):  # noqa: N803
-    """Set xdot = f(x, u_cmd) for x = (η, ν, T), T the actual thrusts (n,).
+def plant_derivative(x, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, xdot):  # noqa: N803
+    """Set xdot = f(x, τ) (12,) for x = (η, ν) under the body wrench ``tau`` (6,).
 
     Relative-velocity form with a constant NED current ``v_c`` (module
-    ``vehicle``); thrust follows ``u_cmd`` with a first-order lag. Written in
-    scalars so that, inlined, the whole derivative stays in registers.
+    ``vehicle``). Written in scalars so that, inlined, it stays in registers.
     """
     cphi, sphi = math.cos(x[3]), math.sin(x[3])
     cth, sth = math.cos(x[4]), math.sin(x[4])
@@ -135,21 +215,12 @@ def plant_derivative(x, u_cmd, Bm, v_c, mass, vec, scal, n, xdot):  # noqa: N803
     c1 = r01 * v_c[0] + r11 * v_c[1] + r21 * v_c[2]
     c2 = r02 * v_c[0] + r12 * v_c[1] + r22 * v_c[2]
     f0, f1, f2, f3, f4, f5 = forces(cphi, sphi, cth, sth, u - c0, v - c1, w - c2, p, q, r,
-                                    mass, vec, scal)
-    # τ = B T.
-    t0 = t1 = t2 = t3 = t4 = t5 = 0.0
-    for j in range(n):
-        tj = x[12 + j]
-        t0 += Bm[0, j] * tj
-        t1 += Bm[1, j] * tj
-        t2 += Bm[2, j] * tj
-        t3 += Bm[3, j] * tj
-        t4 += Bm[4, j] * tj
-        t5 += Bm[5, j] * tj
-    h0, h1, h2, h3, h4, h5 = t0 - f0, t1 - f1, t2 - f2, t3 - f3, t4 - f4, t5 - f5
+                                    Io, am, dl, dq, rg, rb, m, W, Bf)
+    h0, h1, h2 = tau[0] - f0, tau[1] - f1, tau[2] - f2
+    h3, h4, h5 = tau[3] - f3, tau[4] - f4, tau[5] - f5
     for i in range(6):
-        xdot[6 + i] = (mass[1, i, 0] * h0 + mass[1, i, 1] * h1 + mass[1, i, 2] * h2
-                       + mass[1, i, 3] * h3 + mass[1, i, 4] * h4 + mass[1, i, 5] * h5)
+        xdot[6 + i] = (Minv[i, 0] * h0 + Minv[i, 1] * h1 + Minv[i, 2] * h2
+                       + Minv[i, 3] * h3 + Minv[i, 4] * h4 + Minv[i, 5] * h5)
     # ν̇ = ν̇_r − (ω × ν_c, 0)
     xdot[6] -= q * c2 - r * c1
     xdot[7] -= r * c0 - p * c2
@@ -164,27 +235,57 @@ def plant_derivative(x, u_cmd, Bm, v_c, mass, vec, scal, n, xdot):  # noqa: N803
     xdot[3] = p + sphi * tth * q + cphi * tth * r
     xdot[4] = cphi * q - sphi * r
     xdot[5] = (sphi * q + cphi * r) / cth
-    inv_tau = 1.0 / scal[3]
-    for j in range(n):
-        xdot[12 + j] = (u_cmd[j] - x[12 + j]) * inv_tau
 
 
 @nb.njit(**INLINE)
-def rk4_step(x, u_cmd, Bm, v_c, dt, mass, vec, scal, n, k1, k2, k3, k4, xt):  # noqa: N803
-    """Advance x by one fixed RK4 step of ``dt`` s with ``u_cmd`` held (zero-order hold)."""
-    m = x.shape[0]
-    plant_derivative(x, u_cmd, Bm, v_c, mass, vec, scal, n, k1)
-    for i in range(m):
+def thrust_wrenches(Bm, thrust, u_cmd, eff, n, tau0, taua):  # noqa: N803
+    """τ₀ = B T (thrust now) and τ_a = B ε u (where the lag tends) for one step, (6,) each."""
+    for i in range(6):
+        s0 = 0.0
+        sa = 0.0
+        for j in range(n):
+            s0 += Bm[i, j] * thrust[j]
+            sa += Bm[i, j] * eff[j] * u_cmd[j]
+        tau0[i] = s0
+        taua[i] = sa
+
+
+@nb.njit(**INLINE)
+def rk4_step(x, tau0, taua, e_half, e_full, v_c, dt, Minv, Io, am, dl, dq, rg, rb, m, W, Bf,  # noqa: N803
+             k1, k2, k3, k4, xt, tau):
+    """Advance (η, ν) = x[:12] by one RK4 step of ``dt`` s.
+
+    The wrench at stage time s is τ(s) = τ_a + (τ₀ − τ_a) e^{−s/τ_T} (exact
+    first-order thrust lag under a held command; ``e_half`` = e^{−dt/2τ_T},
+    ``e_full`` = e^{−dt/τ_T}). The thrust itself is advanced by the caller
+    (``lag_thrust``).
+    """
+    for i in range(6):
+        tau[i] = tau0[i]
+    plant_derivative(x, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, k1)
+    for i in range(6):
+        tau[i] = taua[i] + (tau0[i] - taua[i]) * e_half
+    for i in range(12):
         xt[i] = x[i] + 0.5 * dt * k1[i]
-    plant_derivative(xt, u_cmd, Bm, v_c, mass, vec, scal, n, k2)
-    for i in range(m):
+    plant_derivative(xt, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, k2)
+    for i in range(12):
         xt[i] = x[i] + 0.5 * dt * k2[i]
-    plant_derivative(xt, u_cmd, Bm, v_c, mass, vec, scal, n, k3)
-    for i in range(m):
+    plant_derivative(xt, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, k3)
+    for i in range(6):
+        tau[i] = taua[i] + (tau0[i] - taua[i]) * e_full
+    for i in range(12):
         xt[i] = x[i] + dt * k3[i]
-    plant_derivative(xt, u_cmd, Bm, v_c, mass, vec, scal, n, k4)
-    for i in range(m):
+    plant_derivative(xt, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, k4)
+    for i in range(12):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@nb.njit(**INLINE)
+def lag_thrust(thrust, u_cmd, eff, e_full, n):
+    """Thrust after one step of the exact first-order lag toward ε u, in place."""
+    for j in range(n):
+        a = eff[j] * u_cmd[j]
+        thrust[j] = a + (thrust[j] - a) * e_full
 
 
 @nb.njit(**INLINE)
@@ -194,19 +295,20 @@ def wrap(a):
 
 
 @nb.njit(**INLINE)
-def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, rp, v_c, mass, vec, scal,  # noqa: N803
-                    tau_d, err, R, f6, t6, s3, tr):
+def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, w_int, rp, v_c,  # noqa: N803
+                    M, Io, am, dl, dq, rg, rb, m, W, Bf, tau_d, err, R, f6, t6, s3, tr):
     """Computed-torque law at a body-fixed tracking point (seed paper, Section 3).
 
     τ_d = M ν̇* + C(ν)ν + D(ν)ν + g(η), where ν̇* makes the tracking point's
-    pose η_p = (p + R r_p, Θ) follow η̈_p = η̈_d + K_d ė + K_p e exactly:
+    pose η_p = (p + R r_p, Θ) follow η̈_p = η̈_d + K_d ė + K_p e + w exactly
+    (``w_int`` the integral acceleration, module docstring):
 
         ω̇* = T⁻¹ (Θ̈* − Ṫ ω),   v̇* = Rᵀ p̈_p* − ω̇* × r_p − ω × (v + ω × r_p)
 
     The model terms use the relative velocity ν_r = ν − ν_c for the current
     estimate ``v_c`` (NED), and ν̇_r* = ν̇* + (ω × ν_c, 0), so a known constant
     current is cancelled exactly (module ``vehicle``). ``err`` (6,) receives
-    e = η_d − η_p (yaw wrapped). Returns nothing.
+    e = η_d − η_p (angles wrapped). Returns nothing.
     """
     trig(eta, tr)
     rot(tr, R)
@@ -230,13 +332,13 @@ def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, rp, v_c, mass, vec, sc
         pp = eta[i] + R[i, 0] * rp[0] + R[i, 1] * rp[1] + R[i, 2] * rp[2]
         vp = R[i, 0] * s3[0, 0] + R[i, 1] * s3[0, 1] + R[i, 2] * s3[0, 2]
         err[i] = ref_p[i] - pp
-        t6[i] = ref_a[i] + kd[i] * (ref_v[i] - vp) + kp[i] * err[i]
+        t6[i] = ref_a[i] + kd[i] * (ref_v[i] - vp) + kp[i] * err[i] + w_int[i]
     err[3] = wrap(ref_p[3] - phi)
     err[4] = wrap(ref_p[4] - theta)
     err[5] = wrap(ref_p[5] - eta[5])
-    t6[3] = ref_a[3] + kd[3] * (ref_v[3] - phid) + kp[3] * err[3]
-    t6[4] = ref_a[4] + kd[4] * (ref_v[4] - thd) + kp[4] * err[4]
-    t6[5] = ref_a[5] + kd[5] * (ref_v[5] - psid) + kp[5] * err[5]
+    t6[3] = ref_a[3] + kd[3] * (ref_v[3] - phid) + kp[3] * err[3] + w_int[3]
+    t6[4] = ref_a[4] + kd[4] * (ref_v[4] - thd) + kp[4] * err[4] + w_int[4]
+    t6[5] = ref_a[5] + kd[5] * (ref_v[5] - psid) + kp[5] * err[5] + w_int[5]
     # Ṫ ω with Ṫ = ∂T/∂φ φ̇ + ∂T/∂θ θ̇.
     c2 = cth * cth
     td0 = (cphi * tth * w1 - sphi * tth * w2) * phid + (sphi / c2 * w1 + cphi / c2 * w2) * thd
@@ -263,16 +365,29 @@ def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, rp, v_c, mass, vec, sc
     f6[0] += w1 * c2 - w2 * c1
     f6[1] += w2 * c0 - w0 * c2
     f6[2] += w0 * c1 - w1 * c0
-    mm = mass[0]
     for i in range(6):
         acc = 0.0
         for j in range(6):
-            acc += mm[i, j] * f6[j]
+            acc += M[i, j] * f6[j]
         t6[i] = acc
     f = forces(tr[0], tr[1], tr[2], tr[3], nu[0] - c0, nu[1] - c1, nu[2] - c2, nu[3], nu[4],
-               nu[5], mass, vec, scal)
+               nu[5], Io, am, dl, dq, rg, rb, m, W, Bf)
     for i in range(6):
         tau_d[i] = t6[i] + f[i]
+
+
+@nb.njit(**INLINE)
+def integrate(w_int, err, ki, dt, saturated, limit):
+    """Integral acceleration after one step: w += K_i e dt unless saturated; |w| ≤ limit."""
+    if saturated:
+        return
+    for i in range(6):
+        v = w_int[i] + ki[i] * err[i] * dt
+        if v > limit[i]:
+            v = limit[i]
+        elif v < -limit[i]:
+            v = -limit[i]
+        w_int[i] = v
 
 
 @nb.njit(**INLINE)
@@ -409,25 +524,50 @@ def power_sum(thrust, n, k_f, k_r):
     return p
 
 
+@nb.njit(**INLINE)
+def body_point_error2(eta, R, ref_p, rp, point):  # noqa: N803
+    """Squared position error of body ``point`` against its place in the desired pose.
+
+    The desired pose puts the tracking point ``rp`` on ``ref_p`` with heading ψ_d
+    (roll and pitch references are zero): the point belongs at
+    ref_p + R_d (point − r_p). Its error is (p + R point) − that.
+    """
+    cpsi, spsi = math.cos(ref_p[5]), math.sin(ref_p[5])
+    dx, dy, dz = point[0] - rp[0], point[1] - rp[1], point[2] - rp[2]
+    want0 = ref_p[0] + cpsi * dx - spsi * dy
+    want1 = ref_p[1] + spsi * dx + cpsi * dy
+    want2 = ref_p[2] + dz
+    e0 = eta[0] + R[0, 0] * point[0] + R[0, 1] * point[1] + R[0, 2] * point[2] - want0
+    e1 = eta[1] + R[1, 0] * point[0] + R[1, 1] * point[1] + R[1, 2] * point[2] - want1
+    e2 = eta[2] + R[2, 0] * point[0] + R[2, 1] * point[1] + R[2, 2] * point[2] - want2
+    return e0 * e0 + e1 * e1 + e2 * e2
+
+
+# -- the whole loop ----------------------------------------------------------------------------
 @nb.njit(**JIT)
-def _rollout_one(c, x0, ref_p, ref_v, ref_a, v_c, dt, mass, vec, scal, Bm, Pm, H,  # noqa: N803
-                 kp, kd, rp, u_min, u_max, ise_limit, out, final, log_index, log_x, log_u,
-                 log_tau_d, log_tau, log_err, log_sat):
-    n = Bm.shape[2]
-    m = 12 + n
-    x = np.empty(m)
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    xt = np.empty(m)
+def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_index,  # noqa: C901
+                 log_x, log_u, log_tau_d, log_tau, log_err, log_sat):
+    n = lanes.B_alloc.shape[2]
+    x = np.empty(12)
+    k1 = np.empty(12)
+    k2 = np.empty(12)
+    k3 = np.empty(12)
+    k4 = np.empty(12)
+    xt = np.empty(12)
+    xm = np.empty(12)
+    thrust = np.empty(n)
     R = np.empty((3, 3))  # noqa: N806
+    Rt = np.empty((3, 3))  # noqa: N806
     f6 = np.empty(6)
     t6 = np.empty(6)
     s3 = np.empty((2, 3))
     tr = np.empty(6)
     tau_d = np.empty(6)
+    tau = np.empty(6)
+    tau0 = np.empty(6)
+    taua = np.empty(6)
     err = np.empty(6)
+    w_int = np.empty(6)
     u = np.empty(n)
     g = np.empty(n)
     state = np.zeros(n, dtype=np.int64)
@@ -435,52 +575,101 @@ def _rollout_one(c, x0, ref_p, ref_v, ref_a, v_c, dt, mass, vec, scal, Bm, Pm, H
     rhs = np.empty(n)
     L = np.empty((n, n))  # noqa: N806
     y = np.empty(n)
-    wdof = vec[3]
-    k_f, k_r, ell = scal[4], scal[5], scal[7]
+    dt = task.dt
+    e_half = math.exp(-0.5 * dt / ctrl.tau_t)
+    e_full = math.exp(-dt / ctrl.tau_t)
+    ell = ctrl.heading_scale
+    # Views hoisted out of the step loop (a view costs reference counting).
+    k = lanes.member[c]
+    tp = truth.plant
+    t_minv, t_io, t_am, t_dl = tp.Minv[k], tp.Io[k], tp.added_mass[k], tp.d_lin[k]
+    t_dq, t_rg, t_rb = tp.d_quad[k], tp.r_g[k], tp.r_b[k]
+    t_m, t_w, t_b = tp.m[k], tp.W[k], tp.B[k]
+    vc_true = truth.v_c[k]
+    noisy = truth.noise.shape[1] > 0
+    noise = truth.noise[k]
+    Ba, Pc, Hc, Bt = lanes.B_alloc[c], lanes.Pm[c], lanes.H[c], lanes.B_truth[c]  # noqa: N806
+    eff = lanes.eff[c]
+    kpc, kdc, kic, rpc = lanes.kp[c], lanes.kd[c], lanes.ki[c], lanes.rp[c]
+    origin = np.zeros(3)
     for i in range(12):
-        x[i] = x0[c, i]
-    steps = ref_p.shape[0]
+        x[i] = lanes.x0[c, i]
+    start_at_command = False
+    for j in range(n):
+        thrust[j] = lanes.thrust0[c, j]
+        if not math.isfinite(thrust[j]):
+            start_at_command = True
+    for i in range(6):
+        w_int[i] = lanes.w0[c, i]
+    eta = x[0:6]
+    etam = xm[0:6]
+    num = xm[6:12]
+    steps = task.ref_p.shape[0]
     ise = 0.0
+    ise_o = 0.0
+    ise_b = 0.0
     energy = 0.0
+    max_roll = 0.0
+    max_pitch = 0.0
+    max_err = 0.0
     sat_steps = 0
     diverged = False
     truncated = False
     done = 0
     logging = c == log_index
-    # Views hoisted out of the step loop.
-    Bc, Pc, Hc = Bm[c], Pm[c], H[c]  # noqa: N806
-    kpc, kdc, rpc = kp[c], kd[c], rp[c]
-    eta = x[0:6]
-    nu = x[6:12]
-    thrust = x[12:]
-    for k in range(steps):
-        computed_torque(eta, nu, ref_p[k], ref_v[k], ref_a[k], kpc, kdc, rpc, v_c, mass, vec,
-                        scal, tau_d, err, R, f6, t6, s3, tr)
-        sat = allocate(tau_d, Bc, Pc, Hc, wdof, u_min, u_max, n, u, g, state, idx, rhs, L, y)
-        if k == 0:
+    for s in range(steps):
+        # What the sensors give the controller: the truth, plus noise when modelled.
+        for i in range(12):
+            xm[i] = x[i] + noise[s, i] if noisy else x[i]
+        computed_torque(etam, num, task.ref_p[s], task.ref_v[s], task.ref_a[s], kpc, kdc, w_int,
+                        rpc, task.v_c, nominal.M, nominal.Io, nominal.added_mass,
+                        nominal.d_lin, nominal.d_quad, nominal.r_g, nominal.r_b, nominal.m,
+                        nominal.W, nominal.B, tau_d, err, R, f6, t6, s3, tr)
+        sat = allocate(tau_d, Ba, Pc, Hc, ctrl.wdof, ctrl.u_min, ctrl.u_max, n, u, g, state,
+                       idx, rhs, L, y)
+        if s == 0 and start_at_command:
             # The vehicle was already under control: thrust starts at its first command.
             for j in range(n):
-                x[12 + j] = u[j]
-        e2 = err[0] * err[0] + err[1] * err[1] + err[2] * err[2] + (ell * err[5]) ** 2
+                thrust[j] = eff[j] * u[j]
+        # Metrics on the true state (the measured one may be noisy).
+        trig(eta, tr)
+        rot(tr, Rt)
+        ref = task.ref_p[s]
+        e_tp = body_point_error2(eta, Rt, ref, rpc, rpc)
+        e_yaw = wrap(ref[5] - eta[5])
+        e2 = e_tp + (ell * e_yaw) ** 2
         ise += e2 * dt
-        energy += power_sum(thrust, n, k_f, k_r) * dt
+        ise_o += body_point_error2(eta, Rt, ref, rpc, origin) * dt
+        ise_b += body_point_error2(eta, Rt, ref, rpc, ctrl.bow) * dt
+        if e_tp > max_err:
+            max_err = e_tp
+        if abs(eta[3]) > max_roll:
+            max_roll = abs(eta[3])
+        if abs(eta[4]) > max_pitch:
+            max_pitch = abs(eta[4])
+        energy += power_sum(thrust, n, ctrl.k_f, ctrl.k_r) * dt
         if sat:
             sat_steps += 1
         if logging:
-            for i in range(m):
-                log_x[k, i] = x[i]
+            for i in range(12):
+                log_x[s, i] = x[i]
             for j in range(n):
-                log_u[k, j] = u[j]
+                log_x[s, 12 + j] = thrust[j]
+                log_u[s, j] = u[j]
             for i in range(6):
-                log_tau_d[k, i] = tau_d[i]
+                log_tau_d[s, i] = tau_d[i]
                 acc = 0.0
                 for j in range(n):
-                    acc += Bc[i, j] * u[j]
-                log_tau[k, i] = acc
-                log_err[k, i] = err[i]
-            log_sat[k] = sat
-        rk4_step(x, u, Bc, v_c, dt, mass, vec, scal, n, k1, k2, k3, k4, xt)
-        done = k + 1
+                    acc += Ba[i, j] * u[j]
+                log_tau[s, i] = acc
+                log_err[s, i] = err[i]
+            log_sat[s] = sat
+        integrate(w_int, err, kic, dt, sat, ctrl.integral_limit)
+        thrust_wrenches(Bt, thrust, u, eff, n, tau0, taua)
+        rk4_step(x, tau0, taua, e_half, e_full, vc_true, dt, t_minv, t_io, t_am, t_dl, t_dq,
+                 t_rg, t_rb, t_m, t_w, t_b, k1, k2, k3, k4, xt, tau)
+        lag_thrust(thrust, u, eff, e_full, n)
+        done = s + 1
         bad = not (e2 < DIVERGENCE_ERROR * DIVERGENCE_ERROR)
         for i in range(6, 12):
             if not abs(x[i]) < DIVERGENCE_SPEED:
@@ -492,30 +681,54 @@ def _rollout_one(c, x0, ref_p, ref_v, ref_a, v_c, dt, mass, vec, scal, Bm, Pm, H
             # Already hopeless next to the best candidate: stop paying for it.
             truncated = True
             break
-    out[c, 0] = ise
-    out[c, 1] = energy
-    out[c, 2] = sat_steps
-    out[c, 3] = 1.0 if diverged else (2.0 if truncated else 0.0)
-    out[c, 4] = done
-    for i in range(m):
+    out[c, OUT_ISE] = ise
+    out[c, OUT_ENERGY] = energy
+    out[c, OUT_SAT] = sat_steps
+    out[c, OUT_STATUS] = (STATUS_DIVERGED if diverged else
+                          (STATUS_TRUNCATED if truncated else STATUS_COMPLETED))
+    out[c, OUT_DONE] = done
+    out[c, OUT_ISE_ORIGIN] = ise_o
+    out[c, OUT_ISE_BOW] = ise_b
+    out[c, OUT_MAX_ROLL] = max_roll
+    out[c, OUT_MAX_PITCH] = max_pitch
+    out[c, OUT_MAX_ERROR] = math.sqrt(max_err)
+    for i in range(12):
         final[c, i] = x[i]
+    for j in range(n):
+        final[c, 12 + j] = thrust[j]
+    for i in range(6):
+        final[c, 12 + n + i] = w_int[i]
 
 
 @nb.njit(parallel=True, **JIT)
-def rollout_batch(x0, ref_p, ref_v, ref_a, v_c, dt, mass, vec, scal, Bm, Pm, H, kp, kd,  # noqa: N803
-                  rp, u_min, u_max, ise_limit, out, final, log_index, log_x, log_u, log_tau_d,
-                  log_tau,
-                  log_err, log_sat):
-    """Closed-loop rollout of P candidates over one task, in parallel over candidates.
+def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_index, log_x,
+                  log_u, log_tau_d, log_tau, log_err, log_sat):
+    """Closed-loop rollout of L lanes over one task, in parallel over lanes.
 
-    ``x0`` (P, 12) holds each candidate's initial (η, ν).
-    ``out[c]`` = (∫e² dt, energy J, saturated steps, status, steps done) with status
-    0 completed, 1 diverged, 2 stopped once ∫e² dt exceeded ``ise_limit``;
-    ``final[c]`` the last state (η, ν, T). Candidate ``log_index`` (−1: none)
-    also writes its per-step trace into the ``log_*`` arrays.
+    Each lane is a candidate configuration flown on one truth model
+    (``lanes.member``); the controller uses the ``nominal`` model and the task's
+    current estimate, the plant the lane's truth model, true current and
+    efficiencies. ``out[c]`` holds the OUT_* columns (∫e² dt at the tracking
+    point, energy J, saturated steps, status, steps done, ∫e² dt at the body
+    origin and at the bow, max |roll|, max |pitch| rad, max error m); status
+    0 completed, 1 diverged, 2 stopped once ∫e² dt exceeded ``ise_limit``.
+    ``final[c]`` the last (η, ν, T, w). Lane ``log_index`` (−1: none) also
+    writes its per-step trace into the ``log_*`` arrays.
     """
-    for c in nb.prange(Bm.shape[0]):
-        _rollout_one(c, x0, ref_p, ref_v, ref_a, v_c, dt, mass, vec, scal, Bm, Pm, H, kp, kd,
-                     rp, u_min, u_max, ise_limit, out, final, log_index, log_x, log_u, log_tau_d,
-                  log_tau,
+    # A parallel loop cannot take tuples of arrays: unpack here, rebuild inside.
+    rp0, rv0, ra0, vc0, dt0 = task
+    nM, nMinv, nIo, nam, ndl, ndq, nrg, nrb, nm, nW, nB = nominal  # noqa: N806
+    cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs = ctrl
+    tM, tMinv, tIo, tam, tdl, tdq, trg, trb, tm, tW, tB = truth.plant  # noqa: N806
+    tvc, tnoise = truth.v_c, truth.noise
+    (lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0, lw0) = lanes
+    for c in nb.prange(lba.shape[0]):
+        _rollout_one(c, TaskRef(rp0, rv0, ra0, vc0, dt0),
+                     PlantParams(nM, nMinv, nIo, nam, ndl, ndq, nrg, nrb, nm, nW, nB),
+                     ControlParams(cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs),
+                     Truth(PlantParams(tM, tMinv, tIo, tam, tdl, tdq, trg, trb, tm, tW, tB),
+                           tvc, tnoise),
+                     LaneParams(lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0,
+                                lw0),
+                     ise_limit, out, final, log_index, log_x, log_u, log_tau_d, log_tau,
                      log_err, log_sat)

@@ -1,36 +1,41 @@
 """Genetic optimisation of the propulsive configuration for one task (seed paper, Section 4).
 
 Genome: every thruster's (azimuth, elevation), the computed-torque gains K_p, K_d
-per DOF and the tracking point r_p; bounds from the vehicle file. Genes whose
-range is a single value (a fixed mount) are held, not searched.
+per DOF, the integral gains (as K_i / (K_p K_d)) and the tracking point r_p;
+bounds from the vehicle file. Genes whose range is a single value (a fixed
+mount), and the angles of a thruster known to be stuck or dead, are held, not
+searched.
 
 Scoring (lower is better). Every candidate is simulated over the whole task by
-the batched rollout, starting on the reference, and gets two normalised
-objectives
+the batched rollout on each of the K truth plants of an ensemble
+(``uncertainty.Ensemble``: the same K plants for every candidate of a request,
+drawn from its seed; K = 1 is the nominal model alone), starting on the
+reference, and every lane gets two normalised objectives
 
     f_track  = rms / RMS_SCALE + penalty           RMS_SCALE  = 0.1 m
     f_energy = energy / (T · POWER_SCALE) + penalty   POWER_SCALE = 100 W
 
 i.e. tracking in units of a 10 cm inspection tolerance and energy as a mean
 power in units of 100 W (about a quarter of the RSM's full-thrust draw). The
-penalty is SATURATION_WEIGHT × (fraction of saturated steps) and, for a
-candidate that diverged or produced NaN, DIVERGENCE_PENALTY × (1 + fraction of
-the task not completed), so no candidate ever crashes a run. The weighted
-objective is J = w_track f_track + w_energy f_energy; its minimum over a set is
-a point of that set's (f_track, f_energy) Pareto front.
+penalty is SATURATION_WEIGHT × (fraction of saturated steps) and, for a lane
+that diverged or produced NaN, DIVERGENCE_PENALTY × (1 + fraction of the task
+not completed), so no candidate ever crashes a run. A lane's objective is
+J_k = w_track f_track + w_energy f_energy; a candidate's is the ensemble
+aggregate (``settings.OptimizerSettings``: mean + β·worst, or CVaR).
 
 Algorithms: a real-coded GA (pymoo: tournament selection, SBX crossover,
-polynomial mutation, elitist survival) on J, or NSGA-II on (f_track, f_energy)
-with the weighted choice taken from the final front. Either way the whole
-population goes through one batched rollout per generation, the search is
-anytime (wall-clock deadline, cancel event), warm-started from the current
-configuration and from cached results for the same vehicle and task, and
-deterministic: one seed gives one result whatever the number of threads, since
-every candidate's rollout is independent of the others.
+polynomial mutation, elitist survival) on J, or NSGA-II on the aggregated
+(f_track, f_energy) with the weighted choice taken from the final front. The
+whole population goes through batched rollouts, in chunks so that a deadline
+or a cancel is honoured within one chunk (about 0.1 s) even mid-generation;
+the search is anytime, warm-started from the current configuration and from
+cached results for the same problem, and deterministic: one seed gives one
+result whatever the number of threads, since every lane is independent.
 """
 
 import hashlib
 import json
+import math
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -49,8 +54,10 @@ from pymoo.problems.static import StaticProblem
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from .configuration import PropulsionConfig
-from .rollout import Rollout, pack_vehicle
+from .packs import problem_arrays
+from .rollout import Rollout
 from .settings import ALGORITHMS, OptimizerSettings  # noqa: F401 - re-exported
+from .uncertainty import Ensemble
 
 RMS_SCALE = 0.1  # m
 POWER_SCALE = 100.0  # W
@@ -59,11 +66,18 @@ DIVERGENCE_PENALTY = 1.0e3
 # A candidate whose RMS error already exceeds this many times the best one's (or the
 # RMS scale) is stopped early: it cannot be chosen, and it costs most when it is bad.
 TRUNCATE_FACTOR = 10.0
+# Lost control (a lane): diverged, or worse than the inspection tolerance, or saturated
+# most of the time, or rolled / pitched beyond what an inspection AUV may.
+LOST_RMS = 0.1  # m
+LOST_SATURATION = 0.5
+LOST_ATTITUDE = math.radians(30.0)
+# Lane-steps per evaluation chunk: about 0.1 s of rollout on two cores.
+CHUNK_LANE_STEPS = 400_000
 
 
 @dataclass(frozen=True)
 class Fitness:
-    """Score of one configuration on one task (see module docstring)."""
+    """Score of one configuration on one task (one plant, or an ensemble's aggregate)."""
 
     ise: float  # m^2 s
     rms: float  # m
@@ -73,11 +87,34 @@ class Fitness:
     diverged: bool
     f_track: float = 0.0
     f_energy: float = 0.0
+    rms_origin: float = 0.0  # m, error of the body origin against the desired pose
+    rms_bow: float = 0.0  # m, ... of the bow point
+    lost: bool = False  # lost control (see LOST_*)
+
+
+@dataclass(frozen=True)
+class EnsembleFitness:
+    """Score of one configuration over the K truth plants of an ensemble."""
+
+    members: int
+    objective: float  # the aggregate J the search minimises
+    mean_rms: float  # m
+    worst_rms: float  # m
+    mean_energy: float  # J
+    worst_energy: float  # J
+    mean_rms_bow: float  # m
+    worst_rms_bow: float  # m
+    worst_saturation: float
+    lost: int  # members on which control was lost
 
 
 @dataclass
 class OptimizationResult:
-    """What an optimisation found; ``history`` has the best J after each generation."""
+    """What an optimisation found; ``history`` has the best J after each generation.
+
+    ``best_fitness`` / ``current_fitness`` are on the nominal plant,
+    ``best_ensemble`` / ``current_ensemble`` over the request's ensemble.
+    """
 
     best: PropulsionConfig
     best_fitness: Fitness
@@ -89,57 +126,161 @@ class OptimizationResult:
     history: list = field(default_factory=list)
     pareto: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (f_track, f_energy)
     pareto_rms_energy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    stopped_by: str = "generations"  # or "deadline", "cancel"
+    stopped_by: str = "generations"  # or "deadline", "cancel", "cache"
+    best_ensemble: EnsembleFitness = None
+    current_ensemble: EnsembleFitness = None
+
+
+def lane_objectives(r, steps, settings):
+    """(f_track, f_energy, J, lost) per lane of a BatchResult (module docstring)."""
+    energy = np.where(r.truncated, r.energy * steps / np.maximum(r.steps_done, 1), r.energy)
+    incomplete = 1.0 - r.steps_done / steps
+    bad = r.diverged | ~np.isfinite(r.ise) | ~np.isfinite(energy)
+    penalty = SATURATION_WEIGHT * r.saturation + np.where(
+        bad, DIVERGENCE_PENALTY * (1.0 + incomplete), 0.0)
+    with np.errstate(invalid="ignore"):
+        f_track = np.where(bad, 0.0, r.rms / RMS_SCALE) + penalty
+        f_energy = np.where(bad, 0.0, energy / (r.duration * POWER_SCALE)) + penalty
+    total = settings.w_track * f_track + settings.w_energy * f_energy
+    with np.errstate(invalid="ignore"):
+        lost = (bad | ~(r.rms <= LOST_RMS) | (r.saturation > LOST_SATURATION)
+                | (r.max_roll > LOST_ATTITUDE) | (r.max_pitch > LOST_ATTITUDE))
+    return f_track, f_energy, total, lost, energy
+
+
+def aggregate(values, settings):
+    """A candidate's aggregate of its members' values (P, K) -> (P,)."""
+    v = np.asarray(values, dtype=float)
+    if v.shape[1] == 1:
+        return v[:, 0]
+    if settings.aggregate == "cvar":
+        tail = max(1, math.ceil(settings.beta * v.shape[1]))
+        return np.sort(v, axis=1)[:, -tail:].mean(axis=1)
+    return v.mean(axis=1) + settings.beta * v.max(axis=1)
 
 
 class Scorer:
-    """Batched evaluation of genomes on one task, with the penalties of the module docstring."""
+    """Batched evaluation of genomes on one task over an ensemble, with the penalties above.
 
-    def __init__(self, vehicle, task, settings):
+    ``health`` is the thrusters' health as known (and assumed true) for this
+    search; ``x0`` (12,) an initial state for every candidate (None: each starts
+    with its tracking point on the reference).
+    """
+
+    def __init__(self, vehicle, task, settings, ensemble=None, health=None, x0=None,
+                 kernel="auto"):
         self.vehicle = vehicle
         self.task = task
         self.settings = settings
-        self.rollout = Rollout(vehicle, task)
+        self.ensemble = ensemble or Ensemble.draw(vehicle, settings.ensemble, settings.seed,
+                                                  settings.sampling)
+        self.nominal = Ensemble.nominal(vehicle.thrusters.n)
+        self.health = health
+        self.x0 = x0
+        self.rollout = Rollout(vehicle, task, kernel=kernel)
         self.evaluations = 0
 
-    def objectives(self, x, ise_limit=np.inf):
-        """(f_track, f_energy, J) arrays and the raw BatchResult for genome rows ``x``.
+    @property
+    def chunk(self):
+        """Candidates per evaluation chunk."""
+        return max(1, CHUNK_LANE_STEPS // max(1, self.ensemble.size * self.rollout.steps))
 
+    def _run(self, x, ensemble, ise_limit=np.inf):
+        return self.rollout.run(x, x0=self.x0, ise_limit=ise_limit, ensemble=ensemble,
+                                health=self.health)
+
+    def objectives(self, x, ise_limit=np.inf, deadline=None, cancel=None):
+        """(f_track, f_energy, J, result, done) for genome rows ``x`` over the ensemble.
+
+        Arrays are per candidate (the ensemble aggregate); ``result`` is the
+        lanes' BatchResult of the evaluated candidates; ``done`` how many
+        candidates were evaluated: fewer than ``len(x)`` when ``deadline``
+        (``time.perf_counter`` value) passed or ``cancel`` was set between chunks.
         Candidates stopped at ``ise_limit`` are scored with the ISE they had
         gathered over the whole task's duration (a lower bound of their RMS, so
         they are never flattered) and their energy extrapolated.
         """
-        r = self.rollout.run(x, ise_limit=ise_limit)
-        r.energy = np.where(r.truncated, r.energy * self.rollout.steps
-                            / np.maximum(r.steps_done, 1), r.energy)
-        self.evaluations += x.shape[0]
-        duration = r.duration
-        incomplete = 1.0 - r.steps_done / self.rollout.steps
-        bad = r.diverged | ~np.isfinite(r.ise) | ~np.isfinite(r.energy)
-        penalty = SATURATION_WEIGHT * r.saturation + np.where(
-            bad, DIVERGENCE_PENALTY * (1.0 + incomplete), 0.0)
-        with np.errstate(invalid="ignore"):
-            f_track = np.where(bad, 0.0, r.rms / RMS_SCALE) + penalty
-            f_energy = np.where(bad, 0.0, r.energy / (duration * POWER_SCALE)) + penalty
+        x = np.atleast_2d(x)
+        parts = []
+        done = 0
+        while done < x.shape[0]:
+            if done and ((deadline is not None and time.perf_counter() >= deadline)
+                         or (cancel is not None and cancel.is_set())):
+                break
+            chunk = x[done:done + self.chunk]
+            parts.append(self._run(chunk, self.ensemble, ise_limit))
+            done += chunk.shape[0]
+        r = _concat(parts)
+        self.evaluations += done
+        f_track, f_energy, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
         s = self.settings
-        total = s.w_track * f_track + s.w_energy * f_energy
-        return f_track, f_energy, total, r
+        agg = [aggregate(r.grid(v), s) for v in (f_track, f_energy, total)]
+        return agg[0], agg[1], agg[2], r, done
 
-    def fitness(self, x):
-        """Fitness of every genome row of ``x``."""
-        f_track, f_energy, total, r = self.objectives(np.atleast_2d(x))
-        return [Fitness(ise=float(r.ise[i]), rms=float(r.rms[i]), energy=float(r.energy[i]),
-                        saturation=float(r.saturation[i]), objective=float(total[i]),
-                        diverged=bool(r.diverged[i] or not np.isfinite(r.ise[i])),
-                        f_track=float(f_track[i]), f_energy=float(f_energy[i]))
-                for i in range(len(total))]
+    def fitness(self, x, ensemble=None):
+        """Fitness of every genome row of ``x``: on the nominal plant by default."""
+        x = np.atleast_2d(x)
+        ens = ensemble or self.nominal
+        r = self._run(x, ens)
+        self.evaluations += x.shape[0]
+        f_track, f_energy, total, lost, energy = lane_objectives(r, self.rollout.steps,
+                                                                 self.settings)
+        g = r.grid
+        s = self.settings
+        agg = {k: aggregate(g(v), s) for k, v in (("f_track", f_track), ("f_energy", f_energy),
+                                                  ("total", total))}
+        return [Fitness(ise=float(g(r.ise)[i].mean()), rms=float(g(r.rms)[i].mean()),
+                        energy=float(g(energy)[i].mean()),
+                        saturation=float(g(r.saturation)[i].mean()),
+                        objective=float(agg["total"][i]),
+                        diverged=bool(np.any(g(r.diverged | ~np.isfinite(r.ise))[i])),
+                        f_track=float(agg["f_track"][i]), f_energy=float(agg["f_energy"][i]),
+                        rms_origin=float(g(r.rms_origin)[i].mean()),
+                        rms_bow=float(g(r.rms_bow)[i].mean()), lost=bool(np.any(g(lost)[i])))
+                for i in range(x.shape[0])]
+
+    def ensemble_fitness(self, x, ensemble=None):
+        """EnsembleFitness of each genome row of ``x`` (default ensemble: the search's)."""
+        x = np.atleast_2d(x)
+        ens = ensemble or self.ensemble
+        r = self._run(x, ens)
+        self.evaluations += x.shape[0]
+        _, _, total, lost, energy = lane_objectives(r, self.rollout.steps, self.settings)
+        g = r.grid
+        j = aggregate(g(total), self.settings)
+        return [EnsembleFitness(
+            members=ens.size, objective=float(j[i]), mean_rms=float(g(r.rms)[i].mean()),
+            worst_rms=float(g(r.rms)[i].max()), mean_energy=float(g(energy)[i].mean()),
+            worst_energy=float(g(energy)[i].max()), mean_rms_bow=float(g(r.rms_bow)[i].mean()),
+            worst_rms_bow=float(g(r.rms_bow)[i].max()),
+            worst_saturation=float(g(r.saturation)[i].max()), lost=int(g(lost)[i].sum()))
+            for i in range(x.shape[0])]
 
 
-def evaluate(vehicle, task, configs, settings=None):
-    """Fitness of each configuration on ``task`` (list)."""
+def _concat(parts):
+    """One BatchResult of several (lanes one after the other)."""
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+    fields = {}
+    for name in ("ise", "rms", "energy", "saturation", "diverged", "truncated", "steps_done",
+                 "final", "rms_origin", "rms_bow", "max_roll", "max_pitch", "max_error"):
+        fields[name] = np.concatenate([getattr(p, name) for p in parts])
+    return type(first)(duration=first.duration, members=first.members, **fields)
+
+
+def evaluate(vehicle, task, configs, settings=None, ensemble=None, health=None):
+    """Fitness of each configuration on ``task`` (list): nominal plant unless ``ensemble``."""
     settings = settings or OptimizerSettings()
     x = np.array([c.to_vector() for c in configs])
-    return Scorer(vehicle, task, settings).fitness(x)
+    return Scorer(vehicle, task, settings, health=health).fitness(x, ensemble)
+
+
+def evaluate_ensemble(vehicle, task, configs, ensemble, settings=None, health=None):
+    """EnsembleFitness of each configuration on ``task`` over ``ensemble`` (list)."""
+    settings = settings or OptimizerSettings()
+    x = np.array([c.to_vector() for c in configs])
+    return Scorer(vehicle, task, settings, ensemble, health=health).ensemble_fitness(x)
 
 
 class ResultCache:
@@ -157,23 +298,29 @@ class ResultCache:
             self.directory.mkdir(parents=True, exist_ok=True)
 
     @staticmethod
-    def problem_key(vehicle, task):
-        """Hash of the vehicle parameters and the task."""
-        pack = pack_vehicle(vehicle)
+    def problem_key(vehicle, task, health=None, x0=None):
+        """Hash of the vehicle parameters, its uncertainty, the task, health and start."""
         h = hashlib.sha256()
-        for a in (pack.mass, pack.vec, pack.scal, pack.u_min, pack.u_max, pack.positions,
-                  vehicle.search.lower, vehicle.search.upper):
+        for a in problem_arrays(vehicle):
             h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        h.update(json.dumps(asdict(vehicle.uncertainty), sort_keys=True, default=float).encode())
         t = asdict(task)
         t.pop("source", None)
         h.update(json.dumps(t, sort_keys=True, default=float).encode())
+        if health is not None and health.any_fault:
+            for a in (health.efficiency, health.stuck, health.azimuth, health.elevation):
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        if x0 is not None:
+            h.update(np.ascontiguousarray(x0, dtype=float).tobytes())
         return h.hexdigest()[:32]
 
     @staticmethod
     def run_key(problem_key, settings, start_genome):
         """Hash of one run: problem, settings (seed included) and warm-start genome."""
         h = hashlib.sha256(problem_key.encode())
-        h.update(json.dumps(asdict(settings), sort_keys=True).encode())
+        s = asdict(settings)
+        s.pop("deadline", None)  # a deadline changes how far a run gets, not what it seeks
+        h.update(json.dumps(s, sort_keys=True).encode())
         h.update(np.ascontiguousarray(start_genome, dtype=float).tobytes())
         return h.hexdigest()[:32]
 
@@ -193,11 +340,13 @@ class ResultCache:
             return entry
         return None
 
-    def put(self, run_key, problem_key, genome, fitness, generations, evaluations):
+    def put(self, run_key, problem_key, genome, fitness, generations, evaluations,
+            ensemble=None):
         """Store a result."""
         entry = {"problem": problem_key, "genome": list(map(float, genome)),
                  "fitness": asdict(fitness), "generations": generations,
-                 "evaluations": evaluations}
+                 "evaluations": evaluations,
+                 "ensemble": asdict(ensemble) if ensemble is not None else None}
         with self._lock:
             self._entries[run_key] = entry
         if self.directory:
@@ -228,11 +377,21 @@ class ResultCache:
 class _Space:
     """Map between full genomes and the free (searched) genes."""
 
-    def __init__(self, bounds, start):
-        self.free = bounds.free
-        self.lower = bounds.lower
-        self.upper = bounds.upper
-        self.template = np.clip(start, bounds.lower, bounds.upper)
+    def __init__(self, bounds, start, n, health=None):
+        lower, upper = bounds.lower.copy(), bounds.upper.copy()
+        template = np.clip(start, lower, upper)
+        if health is not None:
+            # A stuck thruster's angles are what they are; a dead one's do not matter.
+            held = health.stuck | ~health.available
+            az, el = health.angles(template[:n], template[n:2 * n])
+            for offset, values in ((0, az), (n, el)):
+                idx = offset + np.flatnonzero(held)
+                template[idx] = values[held]
+                lower[idx] = upper[idx] = values[held]
+        self.free = upper > lower
+        self.lower = lower
+        self.upper = upper
+        self.template = template
 
     def full(self, z):
         x = np.repeat(self.template[None], z.shape[0], axis=0)
@@ -243,7 +402,8 @@ class _Space:
         return np.clip(np.atleast_2d(x), self.lower, self.upper)[:, self.free]
 
 
-def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, cache=None):
+def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, cache=None,
+             health=None, x0=None, kernel="auto"):
     """Search the best configuration for ``task`` starting from ``current``.
 
     Parameters
@@ -255,8 +415,13 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     progress : callable(generation, generations, evaluations, best: Fitness), optional
         Called after every generation.
     cancel : threading.Event, optional
-        When set, the search stops and returns the best so far.
+        When set, the search stops within one evaluation chunk and returns the best so far.
     cache : ResultCache, optional
+    health : faults.ThrusterHealth, optional
+        Known thruster health: stuck and dead thrusters' angles are held, and every
+        candidate is flown with it (default: all healthy).
+    x0 : array_like (12,), optional
+        Initial state of every candidate (default: its tracking point on the reference).
 
     Returns
     -------
@@ -264,22 +429,27 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     """
     settings = settings or OptimizerSettings()
     t0 = time.perf_counter()
+    deadline = t0 + settings.deadline if settings.deadline > 0 else None
     n = vehicle.thrusters.n
-    start = current.to_vector()
-    scorer = Scorer(vehicle, task, settings)
+    health = health if health is not None and health.any_fault else None
+    space = _Space(vehicle.search, current.to_vector(), n, health)
+    start = space.template.copy()
+    scorer = Scorer(vehicle, task, settings, health=health, x0=x0, kernel=kernel)
     problem_key = run_key = None
     if cache is not None:
-        problem_key = ResultCache.problem_key(vehicle, task)
+        problem_key = ResultCache.problem_key(vehicle, task, health, x0)
         run_key = ResultCache.run_key(problem_key, settings, start)
         hit = cache.get(run_key)
         if hit is not None:
-            current_fit = scorer.fitness(start)[0]
-            best = PropulsionConfig.from_vector(hit["genome"], n, name=f"optimised_{task.name}")
+            best_x = np.array(hit["genome"])
+            best_fit, current_fit = scorer.fitness(np.vstack([best_x, start]))
+            best_ens, current_ens = scorer.ensemble_fitness(np.vstack([best_x, start]))
+            best = PropulsionConfig.from_vector(best_x, n, name=f"optimised_{task.name}")
             return OptimizationResult(
-                best=best, best_fitness=Fitness(**hit["fitness"]), current_fitness=current_fit,
+                best=best, best_fitness=best_fit, current_fitness=current_fit,
                 generations_done=hit["generations"], evaluations=hit["evaluations"],
-                wall_time=time.perf_counter() - t0, cached=True, stopped_by="cache")
-    space = _Space(vehicle.search, start)
+                wall_time=time.perf_counter() - t0, cached=True, stopped_by="cache",
+                best_ensemble=best_ens, current_ensemble=current_ens)
     dim = int(space.free.sum())
     seeds = [start] + (cache.warm_starts(problem_key) if cache is not None else [])
     z_seed = space.reduce(np.array(seeds))[: settings.population]
@@ -307,20 +477,35 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         tg = time.perf_counter()
         pop = algorithm.ask()
         z = pop.get("X")
-        f_track, f_energy, total, r = scorer.objectives(space.full(z), ise_limit)
+        f_track, f_energy, total, r, done = scorer.objectives(space.full(z), ise_limit,
+                                                              deadline, cancel)
+        if done < len(z):
+            # Interrupted inside the generation: keep what was scored, tell pymoo nothing.
+            if done:
+                archive_z.append(z[:done])
+                archive_f.append(np.c_[f_track, f_energy, total,
+                                       r.grid(r.rms).mean(axis=1),
+                                       r.grid(r.energy).mean(axis=1)])
+            stopped_by = "cancel" if cancel is not None and cancel.is_set() else "deadline"
+            break
         objectives = np.c_[f_track, f_energy] if settings.algorithm == "nsga2" else total[:, None]
         Evaluator().eval(StaticProblem(problem, F=objectives), pop)
         algorithm.tell(infills=pop)
+        rms = r.grid(r.rms).mean(axis=1)
         archive_z.append(z)
-        archive_f.append(np.c_[f_track, f_energy, total, r.rms, r.energy])
+        archive_f.append(np.c_[f_track, f_energy, total, rms, r.grid(r.energy).mean(axis=1)])
         i = int(np.argmin(total))
         if best_so_far is None or total[i] < best_so_far.objective:
-            best_so_far = Fitness(ise=float(r.ise[i]), rms=float(r.rms[i]),
-                                  energy=float(r.energy[i]), saturation=float(r.saturation[i]),
-                                  objective=float(total[i]), diverged=bool(r.diverged[i]),
+            g = r.grid
+            best_so_far = Fitness(ise=float(g(r.ise)[i].mean()), rms=float(rms[i]),
+                                  energy=float(g(r.energy)[i].mean()),
+                                  saturation=float(g(r.saturation)[i].mean()),
+                                  objective=float(total[i]),
+                                  diverged=bool(np.any(g(r.diverged)[i])),
                                   f_track=float(f_track[i]), f_energy=float(f_energy[i]))
             if not best_so_far.diverged:
-                ise_limit = ((TRUNCATE_FACTOR * max(best_so_far.rms, RMS_SCALE)) ** 2
+                worst = float(g(r.rms)[i].max())
+                ise_limit = ((TRUNCATE_FACTOR * max(worst, RMS_SCALE)) ** 2
                              * scorer.rollout.steps * task.dt)
         generation += 1
         history.append(best_so_far.objective)
@@ -331,34 +516,44 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
             stopped_by = "cancel"
             break
         # Anytime: stop when the next generation would overrun the deadline.
-        elapsed = time.perf_counter() - t0
-        if (settings.deadline > 0 and generation < settings.generations
-                and elapsed + float(np.median(gen_times)) > settings.deadline):
+        if (deadline is not None and generation < settings.generations
+                and time.perf_counter() + float(np.median(gen_times)) > deadline):
             stopped_by = "deadline"
             break
 
-    all_z = np.vstack(archive_z)
-    all_f = np.vstack(archive_f)
-    front = NonDominatedSorting().do(all_f[:, :2], only_non_dominated_front=True)
-    # The weighted choice over everything evaluated lies on that front by construction.
-    best_x = space.full(all_z[int(np.argmin(all_f[:, 2]))][None])[0]
-    best_fit, current_fit = scorer.fitness(np.vstack([best_x, start]))
-    if current_fit.objective <= best_fit.objective:
-        # Never answer with something worse than what is flying now.
-        best_x, best_fit = start.copy(), current_fit
+    rows = [start]
+    if archive_z:
+        all_z = np.vstack(archive_z)
+        all_f = np.vstack(archive_f)
+        front = NonDominatedSorting().do(all_f[:, :2], only_non_dominated_front=True)
+        order = np.argsort(all_f[front, 0])
+        pareto, pareto_re = all_f[front][order, :2], all_f[front][order, 3:5]
+        # The weighted choice over everything evaluated lies on that front by construction.
+        rows.append(space.full(all_z[int(np.argmin(all_f[:, 2]))][None])[0])
+    else:
+        pareto, pareto_re = np.zeros((0, 2)), np.zeros((0, 2))
+    rows = np.vstack(rows)
+    ens = scorer.ensemble_fitness(rows)
+    nom = scorer.fitness(rows)
+    current_ens, current_fit = ens[0], nom[0]
+    best_x, best_ens, best_fit = start.copy(), current_ens, current_fit
+    if len(rows) > 1 and ens[1].objective < current_ens.objective:
+        best_x, best_ens, best_fit = rows[1], ens[1], nom[1]
+    # Otherwise the answer is what is flying now: never worse than that.
     best = PropulsionConfig.from_vector(best_x, n, name=f"optimised_{task.name}")
-    order = np.argsort(all_f[front, 0])
     result = OptimizationResult(
         best=best, best_fitness=best_fit, current_fitness=current_fit,
         generations_done=generation, evaluations=scorer.evaluations,
-        wall_time=time.perf_counter() - t0, history=history,
-        pareto=all_f[front][order, :2], pareto_rms_energy=all_f[front][order, 3:5],
-        stopped_by=stopped_by)
+        wall_time=time.perf_counter() - t0, history=history, pareto=pareto,
+        pareto_rms_energy=pareto_re, stopped_by=stopped_by, best_ensemble=best_ens,
+        current_ensemble=current_ens)
     if cache is not None and stopped_by == "generations":
-        cache.put(run_key, problem_key, best_x, best_fit, generation, scorer.evaluations)
+        cache.put(run_key, problem_key, best_x, best_fit, generation, scorer.evaluations,
+                  best_ens)
     return result
 
 
 def _problem(dim, space, n_obj=1):
     return Problem(n_var=dim, n_obj=n_obj, xl=space.lower[space.free],
                    xu=space.upper[space.free])
+

@@ -1,92 +1,78 @@
-"""One simulated vehicle stepped in time, with thruster-orientation servo dynamics.
+"""One simulated vehicle stepped in time: the truth plant, its servos, faults and sensors.
 
 The simulator node's model: the very equations the optimiser's rollout
-integrates (``kernels.rk4_step`` on x = (η, ν, T), thrust following its command
-with a first-order lag), plus what the rollout leaves out because a
-configuration is fixed there — the thruster orientation servos. Each angle
-follows its target as a rate-limited first-order servo (seed paper, Section 2:
-a reconfiguration takes time on hardware):
+integrates (``kernels.rk4_step`` with the exact thrust lag), on the *truth*
+parameters (``uncertainty.Perturbation`` of the nominal vehicle), plus what the
+rollout leaves out because a configuration is fixed there — the thruster
+orientation servos. Each angle follows its target as a rate-limited
+first-order servo (seed paper, Section 2: a reconfiguration takes time on
+hardware):
 
     α̇ = sat_{±ω_max}((α* − α) / τ_s)
 
 Over one step the angle moves by the exact first-order response
 (α* − α)(1 − e^{−dt/τ_s}) when that is within the rate limit, else by
-±ω_max dt. B(α, β) is rebuilt from the angles at the start of every step and
-held over the RK4 step, exactly as the rollout holds the configuration's B, so
-with angles at rest the two integrate the same closed loop step for step.
+±ω_max dt; a stuck servo (``faults``) does not move. B(α, β) is rebuilt from
+the angles at the start of every step and held over the RK4 step, exactly as
+the rollout holds the configuration's B, so with angles at rest the two
+integrate the same closed loop step for step.
+
+``ControlLaw`` is the controller node's computed torque on the *nominal* model
+with its integral action; ``NodeChain`` steps law, allocator, fault detector
+and plant in-process, as the distributed loop does (tests and studies).
 
 Frames and units: η NED (m, rad), ν body FRD (m/s, rad/s), T N, angles rad.
 """
 
-import inspect
 import math
 
 import numpy as np
 
 from . import kernels
+from .allocation import Allocator
+from .faults import FaultDetector, ThrusterHealth
 from .math3d import Rzyx, wrap_angle
-from .rollout import HEADING_SCALE, pack_vehicle
+from .packs import HEADING_SCALE, control_params, plant_params
 from .thrusters import control_matrix
-
-# Shapes of the kernels' scratch arguments, by parameter name ("m" = state size 12 + N).
-_SCRATCH_SHAPES = {"k1": "m", "k2": "m", "k3": "m", "k4": "m", "xt": "m", "xdot": "m",
-                   "R": (3, 3), "f6": (6,), "t6": (6,), "tr": (6,), "s3": (7, 3)}
-
-
-class _Call:
-    """A compiled kernel called by argument name: inputs by name, scratch made once.
-
-    The single-vehicle callers here bind to the kernels' parameter names, not
-    their positions, so they follow the kernels as these gain or reorder
-    arguments (the rollout calls the same kernels positionally).
-    """
-
-    def __init__(self, func, inputs, m):
-        self.func = func
-        self.names = list(inspect.signature(getattr(func, "py_func", func)).parameters)
-        self.scratch = {}
-        for name in self.names:
-            if name in inputs:
-                continue
-            shape = _SCRATCH_SHAPES.get(name)
-            if shape is None:
-                raise TypeError(f"{func.__name__}: no value for argument {name!r}")
-            self.scratch[name] = np.zeros(m if shape == "m" else shape)
-
-    def __call__(self, **values):
-        s = self.scratch
-        return self.func(*[values[n] if n in values else s[n] for n in self.names])
+from .uncertainty import Perturbation
 
 
 class Plant:
-    """A vehicle's state advanced by fixed steps of ``dt`` s under thrust commands.
+    """A vehicle's true state advanced by fixed steps of ``dt`` s under thrust commands.
 
     Parameters
     ----------
     vehicle : Vehicle
-        Model and thrusters (``vehicle.load_vehicle``).
+        The nominal model and thrusters (``vehicle.load_vehicle``).
     dt : float
         Step, s (> 0).
     azimuth, elevation : array_like (N,)
         Initial thruster angles, rad; they are also the first servo targets.
     current : array_like (3,)
-        Constant ocean current, NED, m/s.
+        Planned ocean current, NED, m/s; the true one adds the perturbation's error.
+    perturbation : Perturbation, optional
+        How the truth differs from the nominal model (default: it does not).
+        Its ``noise_seed`` >= 0 makes ``measured()`` add the vehicle file's sensor noise.
     """
 
-    def __init__(self, vehicle, dt, azimuth, elevation, current=(0.0, 0.0, 0.0)):
+    def __init__(self, vehicle, dt, azimuth, elevation, current=(0.0, 0.0, 0.0),
+                 perturbation=None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt: must be a number > 0 s, got {dt!r}")
         self.vehicle = vehicle
         self.thrusters = vehicle.thrusters
-        self.pack = pack_vehicle(vehicle)
-        self.dt = float(dt)
         n = self.n = self.thrusters.n
-        m = 12 + n
-        self.x = np.zeros(m)
-        self._rk4 = _Call(kernels.rk4_step, {"x", "u_cmd", "Bm", "v_c", "dt", "mass", "vec",
-                                             "scal", "n"}, m)
+        self.dt = float(dt)
+        self.ctrl = control_params(vehicle)
+        self._e_half = math.exp(-0.5 * self.dt / self.ctrl.tau_t)
+        self._e_full = math.exp(-self.dt / self.ctrl.tau_t)
+        self.x = np.zeros(12 + n)
+        self._scratch = [np.zeros(12) for _ in range(5)] + [np.zeros(6) for _ in range(3)]
         self._u = np.zeros(n)
         self.v_c = np.zeros(3)
+        self.v_c_planned = np.zeros(3)
+        self.health = ThrusterHealth.healthy(n)
+        self.set_perturbation(perturbation or Perturbation.nominal(n))
         self.set_current(current)
         self.azimuth = np.zeros(n)
         self.elevation = np.zeros(n)
@@ -94,15 +80,38 @@ class Plant:
         self.elevation_rate = np.zeros(n)
         self.reset(np.zeros(6), azimuth=azimuth, elevation=elevation)
 
-    # -- state ---------------------------------------------------------------
+    # -- truth -----------------------------------------------------------------------
+    def set_perturbation(self, perturbation):
+        """Let the truth be ``perturbation`` of the nominal vehicle (from the next step)."""
+        if perturbation.thrust.shape != (self.n,):
+            raise ValueError(f"perturbation.thrust: needs {self.n} factors, got "
+                             f"{perturbation.thrust.tolist()}")
+        self.perturbation = perturbation
+        p = plant_params(perturbation.apply(self.vehicle))
+        self._truth = (p.Minv, p.Io, p.added_mass, p.d_lin, p.d_quad, p.r_g, p.r_b, p.m, p.W,
+                       p.B)
+        sigma = self.vehicle.uncertainty.sensor_noise.sigma
+        self._noise_sigma = sigma if perturbation.noise_seed >= 0 and np.any(sigma > 0) \
+            else None
+        self._noise_rng = np.random.default_rng(max(perturbation.noise_seed, 0))
+        self._noise_k = -1
+        self._noise = np.zeros(12)
+        self.set_current(self.v_c_planned)
+
+    @property
+    def efficiency(self):
+        """True thrust efficiency per thruster: fault × thrust-coefficient factor."""
+        return self.health.efficiency * self.perturbation.thrust
+
+    # -- state -------------------------------------------------------------------------
     @property
     def eta(self):
-        """Pose (x, y, z, φ, θ, ψ), NED, m and rad (a copy)."""
+        """True pose (x, y, z, φ, θ, ψ), NED, m and rad (a copy)."""
         return self.x[0:6].copy()
 
     @property
     def nu(self):
-        """Body velocity (u, v, w, p, q, r), FRD, m/s and rad/s (a copy)."""
+        """True body velocity (u, v, w, p, q, r), FRD, m/s and rad/s (a copy)."""
         return self.x[6:12].copy()
 
     @property
@@ -114,6 +123,21 @@ class Plant:
     def time(self):
         """Simulated time since the last reset, s."""
         return self.k * self.dt
+
+    def measured(self):
+        """(η, ν) as the navigation sensors report them: the truth plus white noise.
+
+        The noise of step k is drawn once (repeated calls agree), from the
+        perturbation's noise seed, so a run is reproducible.
+        """
+        if self._noise_sigma is None:
+            return self.x[0:6].copy(), self.x[6:12].copy()
+        if self._noise_k != self.k:
+            self._noise = self._noise_rng.standard_normal(12) * self._noise_sigma
+            self._noise_k = self.k
+        m = self.x[:12] + self._noise
+        m[3:6] = wrap_angle(m[3:6])
+        return m[0:6], m[6:12]
 
     def _angles(self, azimuth, elevation, what):
         az = np.array(azimuth, dtype=float).reshape(-1)
@@ -128,6 +152,7 @@ class Plant:
         """Put the vehicle at ``eta`` (6,) with ``nu`` (6,), thrusts and angles; time 0.
 
         Angles default to the current ones and become the servo targets too.
+        Faults stay (``clear_fault`` repairs).
         """
         eta = np.array(eta, dtype=float).reshape(-1)
         nu = np.zeros(6) if nu is None else np.array(nu, dtype=float).reshape(-1)
@@ -137,6 +162,7 @@ class Plant:
                 raise ValueError(f"{key}: needs {size} finite numbers, got {value.tolist()}")
         az, el = self._angles(self.azimuth if azimuth is None else azimuth,
                               self.elevation if elevation is None else elevation, "initial")
+        az, el = self.health.angles(az, el)
         self.x[0:6] = eta
         self.x[6:12] = nu
         self.x[12:] = np.clip(thrust, self.thrusters.u_min, self.thrusters.u_max)
@@ -146,6 +172,7 @@ class Plant:
         self.elevation_rate[:] = 0.0
         self._u[:] = self.x[12:]
         self.k = 0
+        self._noise_k = -1
         self._rebuild_b()
 
     def set_angle_targets(self, azimuth, elevation):
@@ -154,28 +181,53 @@ class Plant:
         self.azimuth_target, self.elevation_target = az, el
 
     def set_current(self, v_c):
-        """Ocean current, NED, m/s (3,)."""
+        """Planned ocean current, NED, m/s (3,); the truth adds the perturbation's error."""
         v = np.array(v_c, dtype=float).reshape(-1)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
             raise ValueError(f"current: needs 3 finite numbers (m/s), got {v.tolist()}")
-        self.v_c = np.ascontiguousarray(v)
+        self.v_c_planned = v
+        self.v_c = np.ascontiguousarray(v + self.perturbation.current_error)
 
     def _rebuild_b(self):
         self.B = np.ascontiguousarray(control_matrix(self.thrusters.positions, self.azimuth,
                                                      self.elevation))
 
     def angles_reached(self, tolerance):
-        """True when every angle is within ``tolerance`` rad of its target."""
-        return bool(np.all(np.abs(self.azimuth - self.azimuth_target) <= tolerance)
-                    and np.all(np.abs(self.elevation - self.elevation_target) <= tolerance))
+        """True when every angle is within ``tolerance`` rad of its target (stuck ones aside)."""
+        free = ~self.health.stuck
+        return bool(np.all(np.abs(self.azimuth - self.azimuth_target)[free] <= tolerance)
+                    and np.all(np.abs(self.elevation - self.elevation_target)[free]
+                               <= tolerance))
 
-    # -- stepping ------------------------------------------------------------
+    # -- faults --------------------------------------------------------------------------
+    def inject_fault(self, fault):
+        """Apply ``faults.ThrusterFault`` now; returns the thruster's index."""
+        if fault.thruster not in self.thrusters.names:
+            raise ValueError(f"thruster: no thruster {fault.thruster!r} (thrusters: "
+                             f"{', '.join(self.thrusters.names)})")
+        i = self.thrusters.names.index(fault.thruster)
+        self.health = self.health.with_fault(i, fault, self.azimuth[i], self.elevation[i])
+        self.azimuth, self.elevation = self.health.angles(self.azimuth, self.elevation)
+        self._rebuild_b()
+        return i
+
+    def clear_fault(self, name):
+        """Repair thruster ``name``; returns its index."""
+        if name not in self.thrusters.names:
+            raise ValueError(f"thruster: no thruster {name!r} (thrusters: "
+                             f"{', '.join(self.thrusters.names)})")
+        i = self.thrusters.names.index(name)
+        self.health = self.health.cleared(i)
+        return i
+
+    # -- stepping ------------------------------------------------------------------------
     def _servo(self, angle, target, rate):
         """Advance ``angle`` toward ``target`` over dt (rate-limited first order), in place."""
         t = self.thrusters
         step = (target - angle) * (1.0 - math.exp(-self.dt / t.servo_time_constant))
         limit = t.max_rate * self.dt
         np.clip(step, -limit, limit, out=step)
+        step[self.health.stuck] = 0.0
         rate[:] = step / self.dt
         angle += step
 
@@ -189,9 +241,14 @@ class Plant:
             raise ValueError(f"thrust command: needs {self.n} finite thrusts (N), got "
                              f"{np.ravel(u).tolist()}")
         np.clip(u, self.thrusters.u_min, self.thrusters.u_max, out=self._u)
-        p = self.pack
-        self._rk4(x=self.x, u_cmd=self._u, Bm=self.B, v_c=self.v_c, dt=self.dt, mass=p.mass,
-                  vec=p.vec, scal=p.scal, n=self.n)
+        eff = np.ascontiguousarray(self.efficiency)
+        k1, k2, k3, k4, xt, tau0, taua, tau = self._scratch
+        body = self.x[:12]
+        thrust = self.x[12:]
+        kernels.thrust_wrenches(self.B, thrust, self._u, eff, self.n, tau0, taua)
+        kernels.rk4_step(body, tau0, taua, self._e_half, self._e_full, self.v_c, self.dt,
+                         *self._truth, k1, k2, k3, k4, xt, tau)
+        kernels.lag_thrust(thrust, self._u, eff, self._e_full, self.n)
         self._servo(self.azimuth, self.azimuth_target, self.azimuth_rate)
         self._servo(self.elevation, self.elevation_target, self.elevation_rate)
         if np.any(self.azimuth_rate) or np.any(self.elevation_rate):
@@ -206,37 +263,47 @@ class Plant:
 
 
 class ControlLaw:
-    """Computed torque for one vehicle: ``kernels.computed_torque``, as in the rollout.
+    """Computed torque with integral action on the nominal model, as in the rollout.
 
     Parameters
     ----------
     vehicle : Vehicle
+        The nominal model.
     """
 
-    INPUTS = {"eta", "nu", "ref_p", "ref_v", "ref_a", "kp", "kd", "rp", "v_c", "mass", "vec",
-              "scal", "tau_d", "err"}
-
     def __init__(self, vehicle):
-        self.pack = pack_vehicle(vehicle)
+        self.params = plant_params(vehicle)
+        self.integral_limit = np.ascontiguousarray(vehicle.integral_limit, dtype=float)
         self.tau_d = np.zeros(6)
         self.err = np.zeros(6)
-        self._law = _Call(kernels.computed_torque, self.INPUTS, 12 + self.pack.n)
+        self._scratch = (np.zeros((3, 3)), np.zeros(6), np.zeros(6), np.zeros((2, 3)),
+                         np.zeros(6))
 
-    def __call__(self, eta, nu, ref_p, ref_v, ref_a, kp, kd, r_p, v_c=(0.0, 0.0, 0.0)):
+    def __call__(self, eta, nu, ref_p, ref_v, ref_a, kp, kd, r_p, v_c=(0.0, 0.0, 0.0), w=None):
         """Desired body wrench τ_d (6,, N and N m) and error e = η_d − η_p (6,); copies.
 
         ``eta`` NED pose, ``nu`` body velocity, ``ref_*`` the tracking point's
         reference pose, rate and acceleration (6,), gains (6,), ``r_p`` (3,) m,
-        ``v_c`` the controller's estimate of the NED current, m/s.
+        ``v_c`` the controller's estimate of the NED current, m/s, ``w`` (6,)
+        the integral acceleration (None: zero).
         """
         def c(a):
             return np.ascontiguousarray(a, dtype=float)
 
-        p = self.pack
-        self._law(eta=c(eta), nu=c(nu), ref_p=c(ref_p), ref_v=c(ref_v), ref_a=c(ref_a),
-                  kp=c(kp), kd=c(kd), rp=c(r_p), v_c=c(v_c), mass=p.mass, vec=p.vec,
-                  scal=p.scal, tau_d=self.tau_d, err=self.err)
+        p = self.params
+        kernels.computed_torque(c(eta), c(nu), c(ref_p), c(ref_v), c(ref_a), c(kp), c(kd),
+                                c(np.zeros(6) if w is None else w), c(r_p), c(v_c), p.M, p.Io,
+                                p.added_mass, p.d_lin, p.d_quad, p.r_g, p.r_b, p.m, p.W, p.B,
+                                self.tau_d, self.err, *self._scratch)
         return self.tau_d.copy(), self.err.copy()
+
+    def integrate(self, w, err, ki, dt, saturated):
+        """Integral acceleration after a step (a copy): frozen when ``saturated``, clamped."""
+        out = np.array(w, dtype=float)
+        kernels.integrate(out, np.ascontiguousarray(err, dtype=float),
+                          np.ascontiguousarray(ki, dtype=float), float(dt), bool(saturated),
+                          self.integral_limit)
+        return out
 
 
 def tracking_error(eta, r_p, ref_p):
@@ -283,29 +350,99 @@ class TaskMetrics:
         return math.sqrt(self.ise / (self.steps * self.dt)) if self.steps else 0.0
 
 
-def fly_task(vehicle, task, config, x0, thrust0=None):
-    """The node chain in-process, one step at a time: ControlLaw -> Allocator -> Plant.
+class NodeChain:
+    """The node chain in-process, one step at a time: law -> allocator -> plant.
 
-    What the distributed loop computes, for checking it: from state ``x0`` (12,)
-    and thrust ``thrust0`` (N,), or, when None, the rollout's convention of thrust
-    starting at its first command. Returns (plant, TaskMetrics).
+    As the ROS loop runs it: controller with integral action, allocator following
+    the measured angles and the detected health, fault detector on the thruster
+    feedback.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal model (controller, allocator, detector).
+    task : Task
+        Its dt and current; the reference is given per step to ``step``.
+    config : PropulsionConfig
+        Configuration in use (angles as servo targets, gains, tracking point).
+    x0 : array_like (12,)
+        Initial true (η, ν).
+    thrust0 : array_like (N,), optional
+        Initial thrust; None: the thrust starts at the first command (the rollout's convention).
+    perturbation : Perturbation, optional
+        The truth (default: the nominal model).
+    detect : bool
+        Run the fault detector and let the allocator drop what it declares.
     """
-    from .allocation import Allocator
 
-    plant = Plant(vehicle, task.dt, config.azimuth, config.elevation, task.current)
-    x0 = np.asarray(x0, dtype=float)
-    plant.reset(x0[:6], x0[6:], thrust=thrust0)
-    law = ControlLaw(vehicle)
-    alloc = Allocator(vehicle.thrusters, vehicle.allocation_weights, config.azimuth,
-                      config.elevation)
-    metrics = TaskMetrics(vehicle, task.dt)
+    def __init__(self, vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None,
+                 detect=False):
+        self.vehicle = vehicle
+        self.task = task
+        self.plant = Plant(vehicle, task.dt, config.azimuth, config.elevation, task.current,
+                           perturbation)
+        x0 = np.asarray(x0, dtype=float)
+        self.plant.reset(x0[:6], x0[6:12], thrust=thrust0)
+        self._thrust_at_command = thrust0 is None
+        self.law = ControlLaw(vehicle)
+        self.allocator = Allocator(vehicle.thrusters, vehicle.allocation_weights,
+                                   self.plant.azimuth, self.plant.elevation)
+        self.detector = FaultDetector(vehicle.thrusters, task.dt) if detect else None
+        self.known = ThrusterHealth.healthy(vehicle.thrusters.n)
+        self.config = config
+        self.w = np.zeros(6) if w0 is None else np.array(w0, dtype=float)
+        self.metrics = TaskMetrics(vehicle, task.dt)
+        self.detections = []  # (step, index, fault)
+        self._last_command = None
+        self.k = 0
+
+    def apply(self, config):
+        """Reconfigure live: new servo targets and gains (no blend: the rollout's idealisation)."""
+        self.config = config
+        self.plant.set_angle_targets(config.azimuth, config.elevation)
+
+    def declare(self, index, fault):
+        """Let the allocator know thruster ``index`` has ``fault`` (efficiency or stuck)."""
+        p = self.plant
+        self.known = self.known.with_fault(index, fault, p.azimuth[index], p.elevation[index])
+        self.allocator.set_efficiency(self.known.efficiency)
+
+    def step(self, ref_p, ref_v, ref_a):
+        """One control step on the reference of this step; returns (error, saturated)."""
+        p, cfg = self.plant, self.config
+        if self.detector is not None:
+            for i, fault in self.detector.update(self._last_command, p.thrust, p.azimuth,
+                                                 p.elevation, p.azimuth_target,
+                                                 p.elevation_target):
+                self.detections.append((self.k, i, fault))
+                self.declare(i, fault)
+        if (np.max(np.abs(p.azimuth - self.allocator.azimuth)) > 0
+                or np.max(np.abs(p.elevation - self.allocator.elevation)) > 0):
+            self.allocator.set_angles(p.azimuth, p.elevation)
+        eta_m, nu_m = p.measured()
+        tau, e = self.law(eta_m, nu_m, ref_p, ref_v, ref_a, cfg.kp, cfg.kd,
+                          cfg.tracking_point, self.task.current, self.w)
+        result = self.allocator.solve(tau)
+        if self.k == 0 and self._thrust_at_command:
+            p.x[12:] = p.efficiency * result.thrust
+        self.metrics.add(tracking_error(p.x[:6], cfg.tracking_point, ref_p), p.x[12:],
+                         result.saturated)
+        self.w = self.law.integrate(self.w, e, cfg.ki, self.task.dt, result.saturated)
+        p.step(result.thrust)
+        self._last_command = result.thrust
+        self.k += 1
+        return e, result.saturated
+
+
+def fly_task(vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None):
+    """The node chain in-process over a whole task: what the distributed loop computes.
+
+    From state ``x0`` (12,) and thrust ``thrust0`` (N,), or, when None, the
+    rollout's convention of thrust starting at its first command. Returns
+    (plant, TaskMetrics).
+    """
+    chain = NodeChain(vehicle, task, config, x0, thrust0, perturbation, w0)
     ref_p, ref_v, ref_a = task.reference()
     for k in range(task.steps):
-        tau, e = law(plant.x[:6], plant.x[6:12], ref_p[k], ref_v[k], ref_a[k], config.kp,
-                     config.kd, config.tracking_point, task.current)
-        u = alloc.solve(tau).thrust
-        if k == 0 and thrust0 is None:
-            plant.x[12:] = u
-        metrics.add(e, plant.x[12:])
-        plant.step(u)
-    return plant, metrics
+        chain.step(ref_p[k], ref_v[k], ref_a[k])
+    return chain.plant, chain.metrics

@@ -1,20 +1,31 @@
-"""Closed-loop rollout of a task: plant + computed torque + allocation + thrust lag, RK4.
+"""Closed-loop rollout of a task: truth plant + computed torque on the nominal model + allocation.
 
-One control step: the controller computes τ_d from the state at t_k and the
-reference; allocation turns it into thrust commands; the plant with its
-first-order thrust lag is integrated over dt by fixed-step RK4 with the commands
-held. ``simulate_batch`` runs a whole population in one compiled call
-(``kernels.rollout_batch``); ``simulate`` runs one configuration and keeps the
-trace; ``reference_rollout`` is the same loop in plain numpy (slow, for tests
-and the benchmark's baseline).
+One control step: the controller computes τ_d from the measured state at t_k
+(the truth, plus sensor noise when the ensemble models it), the reference and
+its integral acceleration, with the *nominal* model and the task's planned
+current; allocation turns τ_d into thrust commands for the thruster angles and
+efficiencies it *knows*; the *truth* plant (its own parameters, the true
+current, the true angles and efficiencies) is integrated over dt by RK4 with
+the exact first-order thrust lag (``kernels``).
 
-Metrics per candidate (what the optimiser scores):
+A rollout runs many *lanes* at once: every candidate configuration on every
+member of an ensemble of truth plants (``uncertainty.Ensemble``; by default the
+one nominal member), lane = candidate × K + member. ``Rollout.run`` runs them in
+one compiled call, the population-vectorised kernel (``vkernels``) when it is
+available and asked for, else the scalar one (``kernels.rollout_batch``);
+``simulate`` runs one configuration and keeps its trace; ``reference_rollout``
+is the same loop in plain numpy (slow: the oracle of the tests and the
+benchmark's Python baseline).
+
+Metrics per lane (what the optimiser scores):
 
 * ``ise``: ∫ (‖p_d − p_p‖² + (ℓ e_ψ)²) dt, m² s, with ℓ = ``HEADING_SCALE`` m/rad,
-  so a heading error of 1 rad counts like 1 m of position error;
-* ``rms``: √(ise / T), m;
+  at the tracking point, on the true state; ``rms`` = √(ise / T), m;
+* ``rms_origin``, ``rms_bow``: the same position error at the body origin and at
+  the vehicle's bow point, each against its place in the desired pose;
 * ``energy``: ∫ Σ P_i dt, J, thruster power model of ``thrusters``;
-* ``saturation``: fraction of steps with an active thrust bound.
+* ``saturation``: fraction of steps with an active thrust bound;
+* ``max_roll``, ``max_pitch`` (rad), ``max_error`` (m).
 """
 
 from dataclasses import dataclass
@@ -24,70 +35,30 @@ import numpy as np
 
 from . import kernels
 from .allocation import allocation_matrices
-from .configuration import PropulsionConfig
-from .math3d import Rzyx, Tzyx
+from .configuration import PropulsionConfig, genome_size
+from .faults import ThrusterHealth
+from .kernels import LaneParams, TaskRef
+from .math3d import Rzyx, Tzyx, wrap_angle
+from .packs import HEADING_SCALE, control_params, plant_params
 from .thrusters import control_matrix
+from .uncertainty import Ensemble, Perturbation
 
-HEADING_SCALE = 1.0  # m/rad
-
-
-@dataclass(frozen=True)
-class VehiclePack:
-    """A vehicle's parameters laid out for the kernels (see ``kernels`` docstring)."""
-
-    mass: np.ndarray
-    vec: np.ndarray
-    scal: np.ndarray
-    u_min: np.ndarray
-    u_max: np.ndarray
-    positions: np.ndarray
-    n: int
-
-
-def pack_vehicle(vehicle):
-    """Contiguous parameter arrays of ``vehicle`` for the compiled kernels."""
-    mass = np.zeros((4, 6, 6))
-    mass[0] = vehicle.M
-    mass[1] = np.linalg.inv(vehicle.M)
-    mass[2, :3, :3] = vehicle.I_o
-    vec = np.zeros((8, 6))
-    vec[0] = vehicle.added_mass
-    vec[1] = vehicle.d_lin
-    vec[2] = vehicle.d_quad
-    vec[3] = vehicle.allocation_weights
-    vec[4, :3] = vehicle.r_g
-    vec[4, 3:] = vehicle.r_b
-    t = vehicle.thrusters
-    k_f, k_r = t.power_coefficients(vehicle.rho)
-    scal = np.array([vehicle.m, vehicle.W, vehicle.B, t.time_constant, k_f, k_r, 0.0,
-                     HEADING_SCALE])
-    return VehiclePack(mass=mass, vec=vec, scal=scal, u_min=np.ascontiguousarray(t.u_min),
-                       u_max=np.ascontiguousarray(t.u_max),
-                       positions=np.ascontiguousarray(t.positions), n=t.n)
+__all__ = ["HEADING_SCALE", "BatchResult", "Rollout", "Trace", "genome_matrix",
+           "initial_state", "reference_rollout", "simulate"]
 
 
 def genome_matrix(configs, n):
-    """Stack configurations (or genome rows) into a (P, 2N + 15) array."""
+    """Stack configurations (or genome rows) into a (P, 2N + 21) array."""
     if isinstance(configs, PropulsionConfig):
         configs = [configs]
     if isinstance(configs, np.ndarray):
         x = np.atleast_2d(np.asarray(configs, dtype=float))
     else:
         x = np.array([c.to_vector() for c in configs], dtype=float)
-    if x.shape[1] != 2 * n + 15:
-        raise ValueError(f"genome: expected {2 * n + 15} values per candidate for {n} "
+    if x.shape[1] != genome_size(n):
+        raise ValueError(f"genome: expected {genome_size(n)} values per candidate for {n} "
                          f"thrusters, got {x.shape[1]}")
     return x
-
-
-def prepare_candidates(pack, weights, x):
-    """Per-candidate B, Pm, H, K_p, K_d, r_p from genome rows ``x`` (P, 2N + 15)."""
-    n = pack.n
-    Bm = control_matrix(pack.positions, x[:, :n], x[:, n:2 * n])  # noqa: N806
-    Pm, H = allocation_matrices(Bm, weights)  # noqa: N806
-    c = np.ascontiguousarray
-    return (c(Bm), c(Pm), c(H), c(x[:, 2 * n:2 * n + 6]), c(x[:, 2 * n + 6:2 * n + 12]),
-            c(x[:, 2 * n + 12:2 * n + 15]))
 
 
 def initial_state(task, r_p):
@@ -112,7 +83,7 @@ def initial_state(task, r_p):
 
 @dataclass
 class BatchResult:
-    """Metrics of P candidates on one task (arrays of shape (P,))."""
+    """Metrics of L lanes on one task (arrays of shape (L,), lane = candidate × K + member)."""
 
     ise: np.ndarray
     rms: np.ndarray
@@ -121,156 +92,276 @@ class BatchResult:
     diverged: np.ndarray
     truncated: np.ndarray  # stopped early at the ISE limit (hopeless candidates)
     steps_done: np.ndarray
-    final: np.ndarray  # (P, 12 + N) last state (η, ν, T)
+    final: np.ndarray  # (L, 12 + N + 6) last state (η, ν, T, w)
     duration: float  # s
+    rms_origin: np.ndarray = None
+    rms_bow: np.ndarray = None
+    max_roll: np.ndarray = None  # rad
+    max_pitch: np.ndarray = None  # rad
+    max_error: np.ndarray = None  # m
+    members: int = 1
+
+    def grid(self, values):
+        """``values`` (L,) as (P, K): one row per candidate, one column per ensemble member."""
+        return np.asarray(values).reshape(-1, self.members)
 
 
 @dataclass
 class Trace:
-    """Per-step record of one rollout (K steps), for reports and tests."""
+    """Per-step record of one rollout (S steps), for reports and tests."""
 
-    t: np.ndarray  # (K,) s
-    eta: np.ndarray  # (K, 6)
-    nu: np.ndarray  # (K, 6)
-    thrust: np.ndarray  # (K, N) actual thrust, N
-    command: np.ndarray  # (K, N) commanded thrust, N
-    tau_d: np.ndarray  # (K, 6) desired wrench
-    tau: np.ndarray  # (K, 6) wrench of the commanded thrusts
-    error: np.ndarray  # (K, 6) η_d − η_p
-    saturated: np.ndarray  # (K,) bool
-    reference: np.ndarray  # (K, 6) η_d
+    t: np.ndarray  # (S,) s
+    eta: np.ndarray  # (S, 6)
+    nu: np.ndarray  # (S, 6)
+    thrust: np.ndarray  # (S, N) actual thrust, N
+    command: np.ndarray  # (S, N) commanded thrust, N
+    tau_d: np.ndarray  # (S, 6) desired wrench
+    tau: np.ndarray  # (S, 6) wrench of the commanded thrusts (allocator's B)
+    error: np.ndarray  # (S, 6) η_d − η_p as the controller saw it
+    saturated: np.ndarray  # (S,) bool
+    reference: np.ndarray  # (S, 6) η_d
     result: BatchResult
 
 
-class Rollout:
-    """Compiled closed-loop simulation of one vehicle on one task, for many candidates."""
+def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None):
+    """The kernels' LaneParams for genome rows ``x`` (P, G) on ``ensemble`` (K members).
 
-    def __init__(self, vehicle, task, parallel=True):
+    ``health`` is the truth (angles the thrusters really hold, efficiencies),
+    ``known`` what the allocator believes (its B uses known angles and
+    efficiencies). ``x0`` (P, 12), ``thrust0`` (P, N) (None: start at the first
+    command) and ``w0`` (P, 6) (None: zero) are per candidate.
+    """
+    t = vehicle.thrusters
+    n = t.n
+    k = ensemble.size
+    az, el = x[:, :n], x[:, n:2 * n]
+    az_t, el_t = health.angles(az, el)
+    az_a, el_a = known.angles(az, el)
+    b_truth = control_matrix(t.positions, az_t, el_t)
+    b_alloc = control_matrix(t.positions, az_a, el_a) * known.efficiency
+    pm, h = allocation_matrices(b_alloc, vehicle.allocation_weights)
+    kp, kd = x[:, 2 * n:2 * n + 6], x[:, 2 * n + 6:2 * n + 12]
+    ki = x[:, 2 * n + 12:2 * n + 18] * kp * kd
+    rp = x[:, 2 * n + 18:2 * n + 21]
+    p = x.shape[0]
+    eff = np.tile(ensemble.thrust_factors(), (p, 1)) * health.efficiency
+    thrust0 = np.full((p, n), np.nan) if thrust0 is None else np.broadcast_to(thrust0, (p, n))
+    w0 = np.zeros((p, 6)) if w0 is None else np.broadcast_to(w0, (p, 6))
+
+    def rep(a):
+        return np.ascontiguousarray(np.repeat(np.asarray(a, dtype=float), k, axis=0))
+
+    return LaneParams(member=np.tile(np.arange(k, dtype=np.int64), p), B_alloc=rep(b_alloc),
+                      Pm=rep(pm), H=rep(h), B_truth=rep(b_truth), eff=np.ascontiguousarray(eff),
+                      kp=rep(kp), kd=rep(kd), ki=rep(ki), rp=rep(rp), x0=rep(x0),
+                      thrust0=rep(thrust0), w0=rep(w0))
+
+
+def _kernel_default():
+    try:
+        from . import vkernels  # noqa: F401 - the population-vectorised kernel
+    except ImportError:
+        return "scalar"
+    return "vector"
+
+
+class Rollout:
+    """Compiled closed-loop simulation of one vehicle on one task, for many lanes.
+
+    ``kernel`` is ``"scalar"`` (``kernels.rollout_batch``, one lane per thread
+    iteration), ``"vector"`` (``vkernels``, lanes in SIMD registers) or
+    ``"auto"`` (the vectorised one when it is there). Both compute the same.
+    """
+
+    def __init__(self, vehicle, task, parallel=True, kernel="auto"):
         self.vehicle = vehicle
         self.task = task
-        self.pack = pack_vehicle(vehicle)
-        ref = task.reference()
-        self.ref_p, self.ref_v, self.ref_a = (np.ascontiguousarray(a) for a in ref)
-        self.v_c = np.ascontiguousarray(task.current, dtype=float)
+        self.nominal = plant_params(vehicle)
+        self.ctrl = control_params(vehicle)
+        ref_p, ref_v, ref_a = (np.ascontiguousarray(a) for a in task.reference())
+        self.ref = TaskRef(ref_p=ref_p, ref_v=ref_v, ref_a=ref_a,
+                           v_c=np.ascontiguousarray(task.current, dtype=float),
+                           dt=float(task.dt))
         self.parallel = parallel
+        if kernel not in ("auto", "scalar", "vector"):
+            raise ValueError(f"kernel: must be auto, scalar or vector, got {kernel!r}")
+        self.kernel = _kernel_default() if kernel == "auto" else kernel
+        self._truths = {}
 
     @property
     def steps(self):
         """Control steps of the task."""
-        return self.ref_p.shape[0]
+        return self.ref.ref_p.shape[0]
 
-    def run(self, configs, x0=None, log_index=-1, ise_limit=np.inf):
-        """Simulate candidates (configurations or genome rows).
+    def truth(self, ensemble):
+        """The kernels' Truth of ``ensemble`` for this task (cached per ensemble)."""
+        key = id(ensemble)
+        hit = self._truths.get(key)
+        if hit is None or hit[0] is not ensemble:
+            hit = self._truths[key] = (ensemble, ensemble.truth(self.vehicle, self.task))
+        return hit[1]
+
+    def run(self, configs, x0=None, log_index=-1, ise_limit=np.inf, ensemble=None,
+            health=None, known_health=None, thrust0=None, w0=None):
+        """Simulate candidates (configurations or genome rows) on every ensemble member.
 
         ``x0`` (12,) or (P, 12) is the initial (η, ν); by default each candidate
-        starts with its own tracking point on the reference. A candidate whose
-        ∫e² dt passes ``ise_limit`` is stopped there (``truncated``).
+        starts with its own tracking point on the reference. ``health`` is the
+        thrusters' true health, ``known_health`` what the allocator assumes
+        (default: the truth). A lane whose ∫e² dt passes ``ise_limit`` is stopped
+        there (``truncated``). With ``log_index`` >= 0 that lane's trace is
+        returned (``Trace``) instead of the batch result.
         """
-        n = self.pack.n
+        n = self.vehicle.thrusters.n
         x = genome_matrix(configs, n)
         p = x.shape[0]
+        ensemble = ensemble or Ensemble.nominal(n)
+        health = health or ThrusterHealth.healthy(n)
+        known = known_health or health
         if x0 is None:
-            x0s = initial_state(self.task, x[:, 2 * n + 12:])
+            x0s = initial_state(self.task, x[:, 2 * n + 18:2 * n + 21])
         else:
-            # A writable copy: a read-only view would make numba compile the kernel again.
-            x0s = np.array(np.broadcast_to(np.asarray(x0, dtype=float), (p, 12)))
-        Bm, Pm, H, kp, kd, rp = prepare_candidates(self.pack, self.pack.vec[3], x)  # noqa: N806
-        out = np.zeros((p, 5))
-        final = np.zeros((p, 12 + n))
-        k = self.steps if log_index >= 0 else 1
-        logs = (np.zeros((k, 12 + n)), np.zeros((k, n)), np.zeros((k, 6)), np.zeros((k, 6)),
-                np.zeros((k, 6)), np.zeros(k, dtype=np.bool_))
+            x0s = np.broadcast_to(np.asarray(x0, dtype=float), (p, 12))
+        lanes = lane_params(self.vehicle, x, ensemble, health, known, x0s, thrust0, w0)
+        truth = self.truth(ensemble)
+        n_lanes = lanes.B_alloc.shape[0]
+        out = np.zeros((n_lanes, kernels.OUT_FIELDS))
+        final = np.zeros((n_lanes, 12 + n + 6))
+        s = self.steps if log_index >= 0 else 1
+        logs = (np.zeros((s, 12 + n)), np.zeros((s, n)), np.zeros((s, 6)), np.zeros((s, 6)),
+                np.zeros((s, 6)), np.zeros(s, dtype=np.bool_))
         threads = numba.get_num_threads()
         if not self.parallel:
             numba.set_num_threads(1)
         try:
-            kernels.rollout_batch(np.ascontiguousarray(x0s), self.ref_p, self.ref_v, self.ref_a,
-                                  self.v_c, self.task.dt, self.pack.mass, self.pack.vec,
-                                  self.pack.scal, Bm, Pm, H, kp, kd, rp, self.pack.u_min,
-                                  self.pack.u_max, float(ise_limit), out, final, log_index,
-                                  *logs)
+            if self.kernel == "vector" and log_index < 0:
+                from . import vkernels
+
+                vkernels.rollout_lanes(self.ref, self.nominal, self.ctrl, truth, lanes,
+                                       float(ise_limit), out, final)
+            else:
+                kernels.rollout_batch(self.ref, self.nominal, self.ctrl, truth, lanes,
+                                      float(ise_limit), out, final, log_index, *logs)
         finally:
             numba.set_num_threads(threads)
-        result = self._result(out, final)
+        result = self._result(out, final, ensemble.size)
         if log_index < 0:
             return result
         return self._trace(result, logs, log_index)
 
-    def _result(self, out, final):
+    def _result(self, out, final, members):
         duration = self.steps * self.task.dt
-        done = out[:, 4]
+        done = out[:, kernels.OUT_DONE]
+        status = out[:, kernels.OUT_STATUS]
         return BatchResult(
-            ise=out[:, 0].copy(),
-            rms=np.sqrt(out[:, 0] / duration),
-            energy=out[:, 1].copy(),
-            saturation=out[:, 2] / np.maximum(done, 1),
-            diverged=out[:, 3] == 1.0,
-            truncated=out[:, 3] == 2.0,
+            ise=out[:, kernels.OUT_ISE].copy(),
+            rms=np.sqrt(out[:, kernels.OUT_ISE] / duration),
+            energy=out[:, kernels.OUT_ENERGY].copy(),
+            saturation=out[:, kernels.OUT_SAT] / np.maximum(done, 1),
+            diverged=status == kernels.STATUS_DIVERGED,
+            truncated=status == kernels.STATUS_TRUNCATED,
             steps_done=done.astype(int),
             final=final,
             duration=duration,
+            rms_origin=np.sqrt(out[:, kernels.OUT_ISE_ORIGIN] / duration),
+            rms_bow=np.sqrt(out[:, kernels.OUT_ISE_BOW] / duration),
+            max_roll=out[:, kernels.OUT_MAX_ROLL].copy(),
+            max_pitch=out[:, kernels.OUT_MAX_PITCH].copy(),
+            max_error=out[:, kernels.OUT_MAX_ERROR].copy(),
+            members=members,
         )
 
     def _trace(self, result, logs, c):
         log_x, log_u, log_tau_d, log_tau, log_err, log_sat = logs
         k = int(result.steps_done[c])
-        n = self.pack.n
+        n = self.vehicle.thrusters.n
         return Trace(t=np.arange(k) * self.task.dt, eta=log_x[:k, :6], nu=log_x[:k, 6:12],
                      thrust=log_x[:k, 12:12 + n], command=log_u[:k], tau_d=log_tau_d[:k],
                      tau=log_tau[:k], error=log_err[:k], saturated=log_sat[:k],
-                     reference=self.ref_p[:k], result=result)
+                     reference=self.ref.ref_p[:k], result=result)
 
 
-def simulate(vehicle, task, config, x0=None):
-    """Trace of one configuration on one task."""
-    return Rollout(vehicle, task, parallel=False).run([config], x0=x0, log_index=0)
+def simulate(vehicle, task, config, x0=None, **kwargs):
+    """Trace of one configuration on one task (``Rollout.run`` keywords pass through)."""
+    return Rollout(vehicle, task, parallel=False, kernel="scalar").run(
+        [config], x0=x0, log_index=0, **kwargs)
 
 
-def reference_rollout(vehicle, task, config, x0=None, steps=None):
-    """The same closed loop in plain numpy, one vehicle, one step at a time.
+def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=None,
+                      health=None, known_health=None, noise=None):
+    """The same closed loop in plain numpy, one vehicle, one step at a time: the oracle.
 
-    Uses ``vehicle.dynamics`` and ``control.computed_torque`` (matrix form) and
-    the allocation algorithm run as ordinary Python. Returns (ise, energy,
-    final state (12 + N,)).
+    Uses ``vehicle.dynamics`` and ``control.computed_torque`` (matrix form) on
+    the perturbed truth and the nominal model, the exact thrust lag written out
+    here, and the allocation algorithm run as ordinary Python. ``noise``
+    (S, 12) is added to the measured state. Returns (ise, energy, final state
+    (12 + N + 6,): η, ν, T, w).
     """
     from .control import computed_torque
 
-    pack = pack_vehicle(vehicle)
-    n = pack.n
-    x_row = config.to_vector()
-    Bm, Pm, H, kp, kd, rp = (a[0] for a in prepare_candidates(pack, pack.vec[3], x_row[None]))  # noqa: N806
+    n = vehicle.thrusters.n
+    t = vehicle.thrusters
+    perturbation = perturbation or Perturbation.nominal(n)
+    health = health or ThrusterHealth.healthy(n)
+    known = known_health or health
+    truth = perturbation.apply(vehicle)
+    config_row = config.to_vector()
+    az_t, el_t = health.angles(config.azimuth, config.elevation)
+    az_a, el_a = known.angles(config.azimuth, config.elevation)
+    b_truth = control_matrix(t.positions, az_t, el_t)
+    b_alloc = control_matrix(t.positions, az_a, el_a) * known.efficiency
+    pm, h = allocation_matrices(b_alloc, vehicle.allocation_weights)
+    kp, kd, ki, rp = config.kp, config.kd, config.ki, config.tracking_point
+    assert np.allclose(config_row[2 * n + 12:2 * n + 18] * kp * kd, ki)
+    eff = health.efficiency * perturbation.thrust
     ref_p, ref_v, ref_a = task.reference()
     steps = ref_p.shape[0] if steps is None else steps
     x = np.zeros(12 + n)
     x[:12] = initial_state(task, rp) if x0 is None else x0
+    w = np.zeros(6)
     alloc = kernels.allocate.py_func
     scratch = (np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
                np.empty(n, dtype=np.int64), np.empty(n), np.empty((n, n)), np.empty(n))
     u = scratch[0]
-    k_f, k_r = pack.scal[4], pack.scal[5]
+    k_f, k_r = t.power_coefficients(vehicle.rho)
     dt = task.dt
-    v_c = np.asarray(task.current, dtype=float)
-    tau_t = vehicle.thrusters.time_constant
+    v_est = np.asarray(task.current, dtype=float)
+    v_true = v_est + perturbation.current_error
+    tau_t = t.time_constant
 
-    def f(state, cmd):
-        eta, nu, thrust = state[:6], state[6:12], state[12:]
-        eta_dot, nu_dot = vehicle.dynamics(eta, nu, Bm @ thrust, v_c)
-        return np.r_[eta_dot, nu_dot, (cmd - thrust) / tau_t]
+    def body(state, wrench):
+        eta_dot, nu_dot = truth.dynamics(state[:6], state[6:12], wrench, v_true)
+        return np.r_[eta_dot, nu_dot]
 
     ise = energy = 0.0
     for k in range(steps):
-        tau_d, e = computed_torque(vehicle, x[:6], x[6:12], ref_p[k], ref_v[k], ref_a[k],
-                                   kp, kd, rp, v_c)
-        alloc(tau_d, Bm, Pm, H, pack.vec[3], pack.u_min, pack.u_max, n, *scratch)
+        meas = x[:12] + (noise[k] if noise is not None else 0.0)
+        tau_d, e = computed_torque(vehicle, meas[:6], meas[6:12], ref_p[k], ref_v[k], ref_a[k],
+                                   kp, kd, rp, v_est, w=w)
+        sat = alloc(tau_d, b_alloc, pm, h, vehicle.allocation_weights, t.u_min, t.u_max, n,
+                    *scratch)
         cmd = u.copy()
         if k == 0:
-            x[12:] = cmd
-        ise += (e[:3] @ e[:3] + (HEADING_SCALE * e[5]) ** 2) * dt
+            x[12:] = eff * cmd
+        # Truth error at the tracking point: (p + R r_p) − ref.
+        pose = x[:3] + Rzyx(*x[3:6]) @ rp
+        ise += (np.sum((pose - ref_p[k, :3]) ** 2)
+                + (HEADING_SCALE * float(wrap_angle(ref_p[k, 5] - x[5]))) ** 2) * dt
         thrust = x[12:]
         energy += np.sum(np.where(thrust >= 0, k_f, k_r) * np.abs(thrust) ** 1.5) * dt
-        k1 = f(x, cmd)
-        k2 = f(x + 0.5 * dt * k1, cmd)
-        k3 = f(x + 0.5 * dt * k2, cmd)
-        k4 = f(x + dt * k3, cmd)
-        x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ise, energy, x
+        if not sat:
+            w = np.clip(w + ki * e * dt, -vehicle.integral_limit, vehicle.integral_limit)
+        # Exact lag: T(s) = a + (T0 − a) exp(−s/τ); RK4 stages at s = 0, dt/2, dt/2, dt.
+        a = eff * cmd
+        t0 = thrust.copy()
+
+        def wrench_at(s, a=a, t0=t0):
+            return b_truth @ (a + (t0 - a) * np.exp(-s / tau_t))
+
+        y = x[:12]
+        k1 = body(y, wrench_at(0.0))
+        k2 = body(y + 0.5 * dt * k1, wrench_at(0.5 * dt))
+        k3 = body(y + 0.5 * dt * k2, wrench_at(0.5 * dt))
+        k4 = body(y + dt * k3, wrench_at(dt))
+        x = np.r_[y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), a + (t0 - a) * np.exp(-dt / tau_t)]
+    return ise, energy, np.r_[x, w]

@@ -80,6 +80,7 @@ class TaskRecord:
     t_end: float = math.nan
     x0: list = None
     thrust0: list = None
+    w0: list = None  # the controller's integral acceleration at the task start
     angle_error: float = math.nan  # rad, largest |measured - target| at the task start
     metrics: TaskMetrics = None
 
@@ -102,7 +103,7 @@ class TaskRecord:
             'optimizer_sim': _num(self.t_answer - self.t_change),
             'servo_sim': _num(self.t_applied - self.t_answer),
             't_change': _num(self.t_change), 't_start': _num(self.t_start),
-            't_end': _num(self.t_end), 'x0': self.x0, 'thrust0': self.thrust0,
+            't_end': _num(self.t_end), 'x0': self.x0, 'thrust0': self.thrust0, 'w0': self.w0,
             'angle_error_deg': _num(math.degrees(self.angle_error)),
             'steps_done': m.steps if m else 0, 'completed': bool(m and m.steps == self.steps),
             'ise': m.ise if m else None, 'rms': m.rms if m else None,
@@ -166,8 +167,12 @@ class MissionSequencer:
         return t - r.t_start if r is not None and self.phase == 'run' else 0.0
 
     # -- driving -------------------------------------------------------------------
-    def step(self, t, eta, nu, thrust, azimuth, elevation, wall):
+    def step(self, t, eta, nu, thrust, azimuth, elevation, wall, integral=None):
         """Account control step at ``t`` s; return (reference of the next step, actions).
+
+        ``integral`` (6,) is the controller's integral acceleration at this step
+        when known: it is recorded at a task's start, so the task can be
+        re-flown in-process from exactly where the vehicle was.
 
         The reference is (pose, vel, acc), (6,) each; actions is a list of
         ('request', task) / ('apply', config) / ('started', record) / ('done', None).
@@ -199,10 +204,10 @@ class MissionSequencer:
                 self._i = 0
                 return self._ref(0), actions
         if self.phase == 'run':
-            return self._run(t, eta, nu, thrust, azimuth, elevation, wall, actions)
+            return self._run(t, eta, nu, thrust, azimuth, elevation, wall, actions, integral)
         return (self._hold, np.zeros(6), np.zeros(6)), actions
 
-    def _run(self, t, eta, nu, thrust, azimuth, elevation, wall, actions):
+    def _run(self, t, eta, nu, thrust, azimuth, elevation, wall, actions, integral=None):
         r = self.record
         i = self._i
         if i == 0:
@@ -210,6 +215,7 @@ class MissionSequencer:
             r.wall_start = wall
             r.x0 = [float(v) for v in np.r_[eta, nu]]
             r.thrust0 = [float(v) for v in thrust]
+            r.w0 = None if integral is None else [float(v) for v in integral]
             r.angle_error = self._angle_error(azimuth, elevation)
             actions.append(('started', r))
         e = tracking_error(eta, self.config.tracking_point, self._refs[0][i])

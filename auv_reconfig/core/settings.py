@@ -11,6 +11,7 @@ import numpy as np
 
 ALGORITHMS = ("ga", "nsga2")
 AGGREGATES = ("mean_worst", "cvar")
+SAMPLING = ("uniform", "corners")
 
 # field: (type, lowest, highest)
 BUDGET_LIMITS = {
@@ -42,9 +43,10 @@ class OptimizerSettings:
     """GA budget, objective weights and robust-scoring settings.
 
     ``ensemble`` is the number K of truth plants every candidate is flown on
-    (K = 1: the nominal model only); ``beta`` weighs the worst member in
-    J = mean + β·worst (``aggregate`` "mean_worst") or is the tail fraction's
-    weight in J = (1 − β')·mean + β'·CVaR (``aggregate`` "cvar", β' = min(β, 1)).
+    (K = 1: the nominal model only, exact sensors). With ``aggregate``
+    "mean_worst" a candidate's objective is J = mean_k J_k + β·max_k J_k; with
+    "cvar" it is the mean of its worst ⌈β K⌉ members (β the tail fraction, 0 < β ≤ 1).
+    ``sampling`` is how the K plants are drawn (``uncertainty.SAMPLING``).
     Raises ValueError naming the field on a bad value.
     """
 
@@ -58,6 +60,7 @@ class OptimizerSettings:
     ensemble: int = 1
     beta: float = 1.0
     aggregate: str = "mean_worst"
+    sampling: str = "uniform"
 
     def __post_init__(self):
         for name in BUDGET_LIMITS:
@@ -70,6 +73,12 @@ class OptimizerSettings:
         if self.aggregate not in AGGREGATES:
             raise ValueError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got "
                              f"{self.aggregate!r}")
+        if self.aggregate == "cvar" and not 0.0 < self.beta <= 1.0:
+            raise ValueError(f"beta: with aggregate cvar it is the tail fraction, in (0, 1], "
+                             f"got {self.beta!r}")
+        if self.sampling not in SAMPLING:
+            raise ValueError(f"sampling: must be one of {', '.join(SAMPLING)}, got "
+                             f"{self.sampling!r}")
         for name in ("w_track", "w_energy"):
             v = getattr(self, name)
             if isinstance(v, bool) or not _num(v) or v < 0:

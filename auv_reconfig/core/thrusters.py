@@ -121,7 +121,7 @@ def load_thrusters(vehicle_fields: Fields):
     for unit in units:
         unit.reject_unknown(_UNIT_FIELDS)
         names.append(unit.str("name"))
-        positions.append(unit.vector("position", 3))
+        positions.append(unit.vector("position", 3, lo=-50.0, hi=50.0))
         row = []
         for key in ("azimuth_deg", "elevation_deg"):
             lo, hi = unit.vector(key, 2, lo=-180.0, hi=180.0)
@@ -136,13 +136,14 @@ def load_thrusters(vehicle_fields: Fields):
         names=tuple(names),
         positions=np.array(positions),
         az_min=b[:, 0], az_max=b[:, 1], el_min=b[:, 2], el_max=b[:, 3],
-        max_forward=model.float("max_forward", lo=0.0, lo_open=True),
-        max_reverse=model.float("max_reverse", lo=0.0, lo_open=True),
-        max_speed=model.float("max_speed", lo=0.0, lo_open=True),
-        time_constant=model.float("time_constant", lo=1e-3),
-        diameter=model.float("propeller_diameter", lo=0.0, lo_open=True),
+        max_forward=model.float("max_forward", lo=0.0, lo_open=True, hi=1e6),
+        max_reverse=model.float("max_reverse", lo=0.0, lo_open=True, hi=1e6),
+        max_speed=model.float("max_speed", lo=0.0, lo_open=True, hi=1e5),
+        # The lag is integrated exactly (kernels), so any positive time constant is stable.
+        time_constant=model.float("time_constant", lo=1e-4, hi=100.0),
+        diameter=model.float("propeller_diameter", lo=0.0, lo_open=True, hi=20.0),
         fm_forward=model.float("figure_of_merit_forward", lo=0.0, hi=1.0, lo_open=True),
         fm_reverse=model.float("figure_of_merit_reverse", lo=0.0, hi=1.0, lo_open=True),
-        max_rate=np.radians(model.float("max_rate_deg", lo=0.0, lo_open=True)),
-        servo_time_constant=model.float("servo_time_constant", lo=1e-3),
+        max_rate=np.radians(model.float("max_rate_deg", lo=0.0, lo_open=True, hi=3600.0)),
+        servo_time_constant=model.float("servo_time_constant", lo=1e-4, hi=100.0),
     )

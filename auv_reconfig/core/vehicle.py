@@ -23,10 +23,12 @@ import numpy as np
 from .math3d import J, Rzyx, Smtrx, m2c
 from .schema import ConfigError, Fields, load_yaml
 from .thrusters import ThrusterSet, load_thrusters
+from .uncertainty import Uncertainty, load_uncertainty
 
 GRAVITY = 9.81  # m/s^2
 RHO_SEAWATER = 1026.0  # kg/m^3
 DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+DEFAULT_INTEGRAL_LIMIT = (0.2, 0.2, 0.2, 0.2, 0.2, 0.2)
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,10 @@ class Vehicle:
     configurations: dict = field(default_factory=dict)
     baseline: str = ""
     search: dict = field(default_factory=dict)
+    uncertainty: Uncertainty = Uncertainty()  # how far the truth may be from this model
+    bow: np.ndarray = field(default_factory=lambda: np.zeros(3))  # body point reported too, m
+    # |w| bound of the control law's integral acceleration, m/s^2 (3) and rad/s^2 (3)
+    integral_limit: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_INTEGRAL_LIMIT))
 
     # -- derived quantities -------------------------------------------------
     @property
@@ -161,8 +167,10 @@ class Vehicle:
 _VEHICLE_FIELDS = {
     "name", "description", "source", "mass", "displaced_volume", "rho", "r_g", "r_b",
     "inertia", "added_mass", "linear_damping", "quadratic_damping", "allocation_weights",
-    "thruster_model", "thrusters", "configurations", "baseline", "search",
+    "thruster_model", "thrusters", "configurations", "baseline", "search", "uncertainty",
+    "bow", "control",
 }
+_CONTROL_FIELDS = {"integral_limit"}
 
 
 def load_vehicle(path):
@@ -173,22 +181,38 @@ def load_vehicle(path):
     f = Fields(load_yaml(path), path)
     f.reject_unknown(_VEHICLE_FIELDS)
     thrusters = load_thrusters(f)
+    control = f.sub("control", {})
+    control.reject_unknown(_CONTROL_FIELDS)
     vehicle = Vehicle(
         name=f.str("name"),
-        m=f.float("mass", lo=0.0, lo_open=True),
-        volume=f.float("displaced_volume", lo=0.0, lo_open=True),
-        r_g=np.array(f.vector("r_g", 3)),
-        r_b=np.array(f.vector("r_b", 3)),
-        inertia=np.array(f.vector("inertia", 3, lo=1e-9)),
-        added_mass=np.array(f.vector("added_mass", 6, lo=0.0)),
-        d_lin=np.array(f.vector("linear_damping", 6, lo=0.0)),
-        d_quad=np.array(f.vector("quadratic_damping", 6, lo=0.0)),
+        # Bounds: physically plausible for anything from a 100 g model to a 100 t vehicle.
+        m=f.float("mass", lo=0.1, hi=1e5),
+        volume=f.float("displaced_volume", lo=1e-4, hi=1e3),
+        r_g=np.array(f.vector("r_g", 3, lo=-50.0, hi=50.0)),
+        r_b=np.array(f.vector("r_b", 3, lo=-50.0, hi=50.0)),
+        inertia=np.array(f.vector("inertia", 3, lo=1e-6, hi=1e8)),
+        added_mass=np.array(f.vector("added_mass", 6, lo=0.0, hi=1e8)),
+        d_lin=np.array(f.vector("linear_damping", 6, lo=0.0, hi=1e8)),
+        d_quad=np.array(f.vector("quadratic_damping", 6, lo=0.0, hi=1e8)),
         thrusters=thrusters,
         allocation_weights=np.array(f.vector("allocation_weights", 6, default=[1.0] * 6,
-                                             lo=0.0)),
-        rho=f.float("rho", RHO_SEAWATER, lo=0.0, lo_open=True),
+                                             lo=0.0, hi=1e3)),
+        rho=f.float("rho", RHO_SEAWATER, lo=900.0, hi=1100.0),
         source=str(path),
+        uncertainty=load_uncertainty(f.sub("uncertainty", {})),
+        bow=np.array(f.vector("bow", 3, [0.0, 0.0, 0.0], lo=-50.0, hi=50.0)),
+        integral_limit=np.array(control.vector("integral_limit", 6,
+                                               list(DEFAULT_INTEGRAL_LIMIT), lo=0.0, hi=10.0)),
     )
+    buoyancy_ratio = vehicle.B / vehicle.W
+    if not 0.5 <= buoyancy_ratio <= 2.0:
+        raise f.error("displaced_volume", f"gives buoyancy {buoyancy_ratio:.2f} x the weight "
+                      "(a swimming vehicle is trimmed near 1; check mass and volume)",
+                      f.raw("displaced_volume"))
+    if np.min(np.linalg.eigvalsh(0.5 * (vehicle.M + vehicle.M.T))) <= 0:
+        raise f.error("inertia", "with mass, r_g and added mass gives a mass matrix that is "
+                      "not positive definite (CG too far from the origin for this inertia?)",
+                      f.raw("inertia"))
     if not np.any(vehicle.allocation_weights > 0):
         raise f.error("allocation_weights", "needs at least one weight > 0",
                       list(vehicle.allocation_weights))

@@ -17,6 +17,18 @@ added_mass: [6.36, 7.12, 18.68, 0.189, 0.135, 0.222]
 linear_damping: [13.7, 0.0, 33.0, 0.0, 0.8, 0.0]
 quadratic_damping: [141.0, 217.0, 190.0, 1.19, 0.47, 1.5]
 allocation_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+bow: [0.23, 0.0, 0.0]             # m, the front camera
+control:
+  integral_limit: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3]   # m/s^2, rad/s^2
+# Identified coefficients (von Benzon et al.) with the spread typical of such fits (assumed).
+uncertainty:
+  added_mass: 0.2
+  linear_damping: 0.2
+  quadratic_damping: 0.2
+  mass: 0.05
+  thrust_coefficient: 0.1
+  current_error: [0.1, 0.1, 0.0]
+  sensor_noise: {position: 0.01, attitude_deg: 0.2, velocity: 0.01, angular_rate_deg: 0.2}
 thruster_model:
   max_forward: 51.5               # N, T200 at 16 V
   max_reverse: 40.2               # N
@@ -44,9 +56,11 @@ configurations:
     elevation_deg: [0, 0, 0, 0, 90, -90, -90, 90]
     kp: [0.5, 0.5, 0.5, 1.0, 1.0, 0.5]
     kd: [1.4, 1.4, 1.4, 2.0, 2.0, 1.4]
+    ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     tracking_point: [0.0, 0.0, 0.0]
 search:
   kp: [0.05, 3.0]
   kd: [0.2, 5.0]
+  ki_ratio: [0.0, 0.5]
   tracking_point_min: [-0.2, -0.1, -0.1]
   tracking_point_max: [0.2, 0.1, 0.1]

@@ -18,6 +18,26 @@ inertia: [1.2, 7.2, 7.5]          # kg m^2 about CG: ellipsoid m/5 (b^2 + c^2) e
 added_mass: [6.0, 55.0, 60.0, 0.1, 4.0, 4.0]       # diag(M_A): -X_udot, -Y_vdot, -Z_wdot, -K_pdot, -M_qdot, -N_rdot
 linear_damping: [5.0, 15.0, 20.0, 2.0, 8.0, 8.0]    # -X_u, -Y_v, -Z_w (N s/m), -K_p, -M_q, -N_r (N m s)
 quadratic_damping: [24.0, 120.0, 150.0, 1.0, 15.0, 15.0]  # 0.5 rho Cd A per DOF, kg/m (kg m^2 rotational)
+bow: [0.75, 0.0, 0.0]             # m, the nose (camera): its tracking error is reported too
+control:
+  # Bound of the integral action's acceleration (m/s^2 surge..heave, rad/s^2 roll..yaw):
+  # room for a 0.2 m/s current-estimate error or a 30 % damping mismatch, not for windup.
+  integral_limit: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
+# How far the real vehicle may be from this model (the truth the plant integrates):
+# assumed, as the model itself: identified coefficients of small AUVs scatter by
+# 10-30 % (added mass, damping), a DVL-based current estimate by ~0.1 m/s.
+uncertainty:
+  added_mass: 0.2                 # ± relative, each DOF
+  linear_damping: 0.2
+  quadratic_damping: 0.2
+  mass: 0.05                      # ± relative, mass and inertia (trim kept)
+  thrust_coefficient: 0.1         # ± relative, each thruster
+  current_error: [0.1, 0.1, 0.0]  # m/s, ± north, east, down
+  sensor_noise:                   # σ at the control rate: USBL/DVL-aided INS class
+    position: 0.01                # m
+    attitude_deg: 0.2
+    velocity: 0.01                # m/s
+    angular_rate_deg: 0.2
 # Four thrusters reach at most four DOF: weigh surge, sway, heave, yaw; roll and pitch
 # are left mostly to the restoring moment.
 allocation_weights: [1.0, 1.0, 1.0, 0.3, 0.3, 1.0]
@@ -46,6 +66,7 @@ configurations:
     elevation_deg: [0, 0, 90, 90]
     kp: [0.4, 0.4, 0.4, 1.0, 1.0, 0.4]   # 1/s^2: natural frequency ~0.63 rad/s
     kd: [1.3, 1.3, 1.3, 2.0, 2.0, 1.3]   # 1/s: damping ratio ~1
+    ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # 1/s^3: the seed's PD computed torque
     tracking_point: [0.0, 0.0, 0.0]
   vectored_hand:
     description: hand-picked vectored layout, stern pair splayed 30 deg, verticals tilted 45 deg outboard
@@ -53,9 +74,11 @@ configurations:
     elevation_deg: [0, 0, 45, 45]
     kp: [0.4, 0.4, 0.4, 1.0, 1.0, 0.4]
     kd: [1.3, 1.3, 1.3, 2.0, 2.0, 1.3]
+    ki: [0.13, 0.13, 0.13, 0.0, 0.0, 0.13]  # kp*kd/4: integral action on position and yaw
     tracking_point: [0.0, 0.0, 0.0]
 search:
   kp: [0.05, 3.0]                 # 1/s^2
   kd: [0.2, 5.0]                  # 1/s
+  ki_ratio: [0.0, 0.5]            # ki / (kp kd): up to half the stability limit
   tracking_point_min: [-0.6, -0.2, -0.2]   # m, within the hull
   tracking_point_max: [0.6, 0.2, 0.2]

@@ -1,0 +1,55 @@
+"""A vehicle's parameters laid out for the compiled kernels (``kernels.PlantParams`` & co.).
+
+One place turns a ``Vehicle`` into the NamedTuples the kernels take: the plant
+parameters (truth or nominal), the controller's extras and batches of plants
+for an ensemble. Units as in ``vehicle``.
+"""
+
+import numpy as np
+
+from .kernels import ControlParams, PlantParams
+
+HEADING_SCALE = 1.0  # m/rad: a heading error of 1 rad counts like 1 m of position error
+
+
+def plant_params(vehicle):
+    """The kernels' PlantParams of ``vehicle`` (its model as written in the file)."""
+    M = vehicle.M  # noqa: N806
+    return PlantParams(
+        M=np.ascontiguousarray(M), Minv=np.ascontiguousarray(np.linalg.inv(M)),
+        Io=np.ascontiguousarray(vehicle.I_o),
+        added_mass=np.ascontiguousarray(vehicle.added_mass, dtype=float),
+        d_lin=np.ascontiguousarray(vehicle.d_lin, dtype=float),
+        d_quad=np.ascontiguousarray(vehicle.d_quad, dtype=float),
+        r_g=np.ascontiguousarray(vehicle.r_g, dtype=float),
+        r_b=np.ascontiguousarray(vehicle.r_b, dtype=float),
+        m=float(vehicle.m), W=float(vehicle.W), B=float(vehicle.B))
+
+
+def stack_plants(plants):
+    """One batched PlantParams (leading member axis) from a list of PlantParams."""
+    return PlantParams(*(np.ascontiguousarray(np.stack([getattr(p, f) for p in plants]))
+                         for f in PlantParams._fields))
+
+
+def control_params(vehicle):
+    """The kernels' ControlParams of ``vehicle``: allocation weights, bounds, lag, power."""
+    t = vehicle.thrusters
+    k_f, k_r = t.power_coefficients(vehicle.rho)
+    return ControlParams(
+        wdof=np.ascontiguousarray(vehicle.allocation_weights, dtype=float),
+        u_min=np.ascontiguousarray(t.u_min, dtype=float),
+        u_max=np.ascontiguousarray(t.u_max, dtype=float),
+        integral_limit=np.ascontiguousarray(vehicle.integral_limit, dtype=float),
+        bow=np.ascontiguousarray(vehicle.bow, dtype=float),
+        tau_t=float(t.time_constant), k_f=float(k_f), k_r=float(k_r),
+        heading_scale=HEADING_SCALE)
+
+
+def problem_arrays(vehicle):
+    """Every number of ``vehicle`` a rollout depends on, for hashing (result cache keys)."""
+    p, c = plant_params(vehicle), control_params(vehicle)
+    arrays = [np.asarray(getattr(p, f), dtype=float).ravel() for f in PlantParams._fields]
+    arrays += [np.asarray(getattr(c, f), dtype=float).ravel() for f in ControlParams._fields]
+    arrays += [vehicle.thrusters.positions.ravel(), vehicle.search.lower, vehicle.search.upper]
+    return arrays

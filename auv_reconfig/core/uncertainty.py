@@ -1,0 +1,282 @@
+"""Truth and nominal: how far the real vehicle may be from the model its controller uses.
+
+The vehicle file gives the nominal model; its ``uncertainty:`` block says how
+far the truth may be from it::
+
+    uncertainty:
+      added_mass: 0.2            # ± relative, each DOF independently
+      linear_damping: 0.2        # ± relative, each DOF
+      quadratic_damping: 0.2     # ± relative, each DOF
+      mass: 0.05                 # ± relative, mass and inertia together (the displaced
+                                 #   volume follows: a vehicle is trimmed, whatever it weighs)
+      thrust_coefficient: 0.1    # ± relative, each thruster
+      current_error: [0.1, 0.1, 0.0]   # m/s, ± per NED axis: error of the current estimate
+      sensor_noise:              # σ of white measurement noise at the control rate
+        position: 0.01           # m
+        attitude_deg: 0.2
+        velocity: 0.01           # m/s
+        angular_rate_deg: 0.2
+
+A ``Perturbation`` is one truth plant inside that block (factors on the nominal
+parameters, a current error, a noise seed); an ``Ensemble`` is K of them,
+drawn from a seed (common random numbers: every candidate of one optimiser
+request meets the same K plants, so the search stays deterministic). The plant
+integrates the truth; the controller, the allocator and the optimiser's
+candidate model keep the nominal parameters and the task's planned current.
+"""
+
+import dataclasses
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kernels import Truth
+from .packs import plant_params, stack_plants
+from .settings import SAMPLING
+
+_GROUPS = ("added_mass", "linear_damping", "quadratic_damping", "mass", "thrust_coefficient")
+_FIELDS = set(_GROUPS) | {"current_error", "sensor_noise", "description"}
+_NOISE_FIELDS = {"position", "attitude_deg", "velocity", "angular_rate_deg"}
+_NOISE_STREAM = 0x5E45  # SeedSequence spawn key of the noise stream, apart from the draws'
+_DRAW_STREAM = 0xD2A
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """σ of the white measurement noise on (η, ν), at the control rate."""
+
+    position: float = 0.0  # m
+    attitude: float = 0.0  # rad
+    velocity: float = 0.0  # m/s
+    angular_rate: float = 0.0  # rad/s
+
+    @property
+    def sigma(self):
+        """σ per state (12,): x y z φ θ ψ u v w p q r."""
+        return np.repeat([self.position, self.attitude, self.velocity, self.angular_rate], 3)
+
+    @property
+    def any(self):
+        """True when some σ is > 0."""
+        return bool(np.any(self.sigma > 0))
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The ``uncertainty:`` block: half-widths of the truth's box around the nominal model."""
+
+    added_mass: float = 0.0
+    linear_damping: float = 0.0
+    quadratic_damping: float = 0.0
+    mass: float = 0.0
+    thrust_coefficient: float = 0.0
+    current_error: tuple = (0.0, 0.0, 0.0)  # m/s per NED axis
+    sensor_noise: SensorNoise = SensorNoise()
+
+    @property
+    def any(self):
+        """True when the block allows any difference between truth and nominal."""
+        return bool(any(getattr(self, g) > 0 for g in _GROUPS)
+                    or np.any(np.asarray(self.current_error) > 0) or self.sensor_noise.any)
+
+
+def load_uncertainty(f):
+    """Read a vehicle file's ``uncertainty`` block (a ``schema.Fields`` view)."""
+    f.reject_unknown(_FIELDS)
+    values = {g: f.float(g, 0.0, lo=0.0, hi=0.9) for g in _GROUPS}
+    values["current_error"] = f.vector("current_error", 3, (0.0, 0.0, 0.0), lo=0.0, hi=2.0)
+    n = f.sub("sensor_noise", {})
+    n.reject_unknown(_NOISE_FIELDS)
+    values["sensor_noise"] = SensorNoise(
+        position=n.float("position", 0.0, lo=0.0, hi=1.0),
+        attitude=math.radians(n.float("attitude_deg", 0.0, lo=0.0, hi=10.0)),
+        velocity=n.float("velocity", 0.0, lo=0.0, hi=1.0),
+        angular_rate=math.radians(n.float("angular_rate_deg", 0.0, lo=0.0, hi=20.0)))
+    return Uncertainty(**values)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """One truth plant: factors on the nominal parameters, a current error, a noise seed.
+
+    ``added_mass``, ``linear_damping``, ``quadratic_damping`` (6,) and ``thrust``
+    (N,) multiply the nominal values, ``mass`` scales mass, inertia and
+    displaced volume together; ``current_error`` (3,) m/s is added to the
+    planned current to give the true one; ``noise_seed`` < 0 means exact sensors.
+    """
+
+    added_mass: np.ndarray
+    linear_damping: np.ndarray
+    quadratic_damping: np.ndarray
+    mass: float
+    thrust: np.ndarray
+    current_error: np.ndarray
+    noise_seed: int = -1
+
+    @classmethod
+    def nominal(cls, n_thrusters):
+        """The truth equal to the nominal model, exact sensors."""
+        return cls(np.ones(6), np.ones(6), np.ones(6), 1.0, np.ones(n_thrusters), np.zeros(3))
+
+    @classmethod
+    def from_factors(cls, n_thrusters, added_mass=1.0, linear_damping=1.0,
+                     quadratic_damping=1.0, mass=1.0, thrust=1.0, current_error=(0, 0, 0),
+                     noise_seed=-1):
+        """A perturbation from scalar (or per-DOF / per-thruster) factors; ValueError if bad."""
+        def vec(name, value, size, lo=0.05, hi=20.0):
+            a = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
+            if not np.all(np.isfinite(a)) or np.any(a < lo) or np.any(a > hi):
+                raise ValueError(f"{name}: factors must lie in [{lo}, {hi}], got {a.tolist()}")
+            return a
+
+        err = np.asarray(current_error, dtype=float)
+        if err.shape != (3,) or not np.all(np.isfinite(err)) or np.any(np.abs(err) > 3.0):
+            raise ValueError(f"current_error: needs 3 numbers within ±3 m/s, got "
+                             f"{np.ravel(err).tolist()}")
+        return cls(vec("added_mass", added_mass, 6), vec("linear_damping", linear_damping, 6),
+                   vec("quadratic_damping", quadratic_damping, 6),
+                   float(vec("mass", mass, 1, 0.5, 2.0)[0]),
+                   vec("thrust", thrust, n_thrusters, 0.0, 2.0), err, int(noise_seed))
+
+    @property
+    def is_nominal(self):
+        """True when this truth is the nominal model with exact sensors."""
+        return (all(np.all(getattr(self, g) == 1.0) for g in ("added_mass", "linear_damping",
+                                                              "quadratic_damping", "thrust"))
+                and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0)
+
+    def apply(self, vehicle):
+        """The truth Vehicle: ``vehicle`` with this perturbation's parameters."""
+        return dataclasses.replace(
+            vehicle, added_mass=vehicle.added_mass * self.added_mass,
+            d_lin=vehicle.d_lin * self.linear_damping,
+            d_quad=vehicle.d_quad * self.quadratic_damping,
+            m=vehicle.m * self.mass, inertia=vehicle.inertia * self.mass,
+            volume=vehicle.volume * self.mass)
+
+    def describe(self):
+        """A short text of the factors (for logs and tables)."""
+        def f(a):
+            a = np.atleast_1d(a)
+            return f"{a[0]:.2f}" if np.all(a == a[0]) else "[" + ",".join(f"{v:.2f}" for v in a) \
+                + "]"
+        return (f"added mass x{f(self.added_mass)}, damping x{f(self.linear_damping)}/"
+                f"{f(self.quadratic_damping)}, mass x{self.mass:.2f}, thrust x{f(self.thrust)}, "
+                f"current error {np.round(self.current_error, 3).tolist()} m/s"
+                + (", noisy sensors" if self.noise_seed >= 0 else ""))
+
+    def to_dict(self):
+        """JSON-ready mapping."""
+        return {"added_mass": self.added_mass.tolist(),
+                "linear_damping": self.linear_damping.tolist(),
+                "quadratic_damping": self.quadratic_damping.tolist(), "mass": self.mass,
+                "thrust": self.thrust.tolist(), "current_error": self.current_error.tolist(),
+                "noise_seed": self.noise_seed}
+
+
+def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True):
+    """One Perturbation inside ``uncertainty``; ``rng`` a numpy Generator.
+
+    ``uniform``: every factor uniform in its range, independently per DOF and
+    thruster; ``corners``: each group at one end of its range (one sign per group),
+    each current-error component at ±its bound.
+    """
+    u = uncertainty
+
+    def factor(r, size):
+        if sampling == "corners":
+            return np.full(size, 1.0 + r * rng.choice((-1.0, 1.0)))
+        return 1.0 + r * rng.uniform(-1.0, 1.0, size)
+
+    am = factor(u.added_mass, 6)
+    dl = factor(u.linear_damping, 6)
+    dq = factor(u.quadratic_damping, 6)
+    mass = float(factor(u.mass, 1)[0])
+    thrust = factor(u.thrust_coefficient, n_thrusters)
+    bound = np.asarray(u.current_error, dtype=float)
+    if sampling == "corners":
+        err = bound * rng.choice((-1.0, 1.0), 3)
+    else:
+        err = bound * rng.uniform(-1.0, 1.0, 3)
+    seed = int(rng.integers(0, 2**31 - 1)) if noise and u.sensor_noise.any else -1
+    return Perturbation(am, dl, dq, mass, thrust, err, seed)
+
+
+def corners(uncertainty, n_thrusters):
+    """Every corner of the block (each group and current axis at ±its bound), exact sensors."""
+    u = uncertainty
+    axes = [g for g in _GROUPS if getattr(u, g) > 0]
+    cur = [i for i in range(3) if u.current_error[i] > 0]
+    out = []
+    for signs in itertools.product((-1.0, 1.0), repeat=len(axes) + len(cur)):
+        kw = {("thrust" if g == "thrust_coefficient" else g): 1.0 + s * getattr(u, g)
+              for g, s in zip(axes, signs[:len(axes)], strict=True)}
+        err = np.zeros(3)
+        for i, s in zip(cur, signs[len(axes):], strict=True):
+            err[i] = s * u.current_error[i]
+        out.append(Perturbation.from_factors(n_thrusters, current_error=err, **kw))
+    return out
+
+
+@dataclass(frozen=True)
+class Ensemble:
+    """K truth plants (and their sensor noise) every candidate of a request is flown on."""
+
+    members: tuple
+    noise: SensorNoise = SensorNoise()
+    seed: int = 0
+    sampling: str = "uniform"
+
+    @property
+    def size(self):
+        """K, the number of members."""
+        return len(self.members)
+
+    @classmethod
+    def nominal(cls, n_thrusters):
+        """The one-member ensemble of the nominal model: today's scoring."""
+        return cls((Perturbation.nominal(n_thrusters),))
+
+    @classmethod
+    def draw(cls, vehicle, size, seed, sampling="uniform"):
+        """``size`` members drawn from ``vehicle.uncertainty`` with ``seed``; size 1: nominal.
+
+        The draws come from their own stream of ``seed`` (not the GA's), so the
+        same seed gives the same plants whatever the search does.
+        """
+        n = vehicle.thrusters.n
+        if sampling not in SAMPLING:
+            raise ValueError(f"sampling: must be one of {', '.join(SAMPLING)}, got {sampling!r}")
+        if size <= 1:
+            return cls.nominal(n)
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _DRAW_STREAM]))
+        members = tuple(draw(vehicle.uncertainty, n, rng, sampling) for _ in range(size))
+        return cls(members, vehicle.uncertainty.sensor_noise, int(seed), sampling)
+
+    @classmethod
+    def of(cls, members, noise=SensorNoise()):
+        """An ensemble of given perturbations (e.g. ``corners``)."""
+        return cls(tuple(members), noise)
+
+    def truth(self, vehicle, task):
+        """The kernels' Truth of these members for ``task``: plants, true currents, noise."""
+        plants = stack_plants([plant_params(p.apply(vehicle)) for p in self.members])
+        v_c = np.ascontiguousarray([np.asarray(task.current, dtype=float) + p.current_error
+                                    for p in self.members])
+        noisy = self.noise.any and any(p.noise_seed >= 0 for p in self.members)
+        steps = task.steps if noisy else 0
+        noise = np.zeros((self.size, steps, 12))
+        if noisy:
+            sigma = self.noise.sigma
+            for k, p in enumerate(self.members):
+                if p.noise_seed >= 0:
+                    rng = np.random.default_rng(np.random.SeedSequence([p.noise_seed,
+                                                                        _NOISE_STREAM]))
+                    noise[k] = rng.standard_normal((steps, 12)) * sigma
+        return Truth(plant=plants, v_c=v_c, noise=noise)
+
+    def thrust_factors(self):
+        """(K, N) thrust-coefficient factors of the members."""
+        return np.array([p.thrust for p in self.members])

@@ -9,13 +9,13 @@ package_name = 'auv_reconfig'
 # One 'name = module:function' per executable; the nodes join this list.
 console_scripts = [
     'auv-reconfig = auv_reconfig.app.cli:main',
-    'simulator = auv_reconfig.nodes.simulator:main',
-    'controller = auv_reconfig.nodes.controller:main',
-    'allocator = auv_reconfig.nodes.allocator:main',
-    'supervisor = auv_reconfig.nodes.supervisor:main',
-    'optimizer = auv_reconfig.nodes.optimizer:main',
-    'recorder = auv_reconfig.nodes.recorder:main',
-    'replay = auv_reconfig.nodes.replay:main',
+    'simulator = auv_reconfig.nodes.simulator:console',
+    'controller = auv_reconfig.nodes.controller:console',
+    'allocator = auv_reconfig.nodes.allocator:console',
+    'supervisor = auv_reconfig.nodes.supervisor:console',
+    'optimizer = auv_reconfig.nodes.optimizer:console',
+    'recorder = auv_reconfig.nodes.recorder:console',
+    'replay = auv_reconfig.nodes.replay:console',
 ]
 
 

@@ -14,7 +14,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ReconfigurationEvent.msg"
   "msg/OptimizerProgress.msg"
   "msg/FaultEvent.msg"
+  "msg/EnsembleFitness.msg"
+  "msg/RecorderStatus.msg"
   "srv/Reconfigure.srv"
+  "srv/InjectFault.srv"
   DEPENDENCIES geometry_msgs std_msgs
 )
 

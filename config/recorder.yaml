@@ -5,6 +5,7 @@
 # later is missed); relative names resolve in the recorder's namespace.
 /**/recorder:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
+    use_sim_time: false           # wall time: log times are receive times (rosbag2's rule)
     output: ''                    # bag directory to create; '' = runs/<UTC timestamp>/bag
     record_all: false             # also record every other topic that appears
     discovery_period: 0.2         # s between graph polls

@@ -1,14 +1,26 @@
-# Defaults of the simulator node (auv_reconfig/nodes/simulator.py); `ros2 param describe`
-# gives each parameter's meaning and range.
+# Defaults of the simulator node (auv_reconfig/nodes/simulator.py), equal to the code's
+# (a test keeps them so); `ros2 param describe` gives each parameter's meaning and range.
 /**/simulator:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
+    use_sim_time: false                         # it owns time: it publishes /clock
     vehicle_file: config/vehicles/rsm.yaml      # relative to the package share dir
-    mission_file: ""                            # set: start on the first task's start pose
-    initial_pose: [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]  # x, y, z m NED; roll, pitch, yaw rad
+    mission_file: config/missions/tidal_turbine.yaml   # start on the first task's start pose
+    initial_pose: [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]  # x, y, z m NED; roll, pitch, yaw rad (no mission)
     initial_configuration: ""                   # empty: the vehicle's baseline
-    dt: 0.05                                    # s (20 Hz, the mission file's rate)
+    dt: 0.02                                    # s (50 Hz)
     real_time_factor: 5.0                       # 0 or .inf: as fast as the loop closes
     command_timeout: 0.5                        # wall s before a control step counts as missed
-    current: [0.0, 0.0, 0.0]                    # m/s NED; the supervisor sets it per task
+    current: [0.0, 0.0, 0.0]                    # m/s NED, planned; the supervisor sets it per task
+    # The truth plant (nominal unless changed): a seed draws it from the vehicle file's
+    # uncertainty block; otherwise the factors below (truth / nominal).
+    perturbation_seed: -1
+    truth_added_mass: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    truth_linear_damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    truth_quadratic_damping: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    truth_mass: 1.0
+    truth_thrust: [1.0]                         # one for all thrusters, or one each
+    current_error: [0.0, 0.0, 0.0]              # m/s: true current minus the planned one
+    sensor_noise: false                         # the vehicle file's sensor noise on odom
+    noise_seed: 0
     stats_file: ""
     stats_period: 10.0                          # wall s

@@ -1,20 +1,33 @@
-# Defaults of the supervisor node (auv_reconfig/nodes/supervisor.py).
+# Defaults of the supervisor node (auv_reconfig/nodes/supervisor.py), equal to the code's.
 /**/supervisor:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
-    use_sim_time: false                         # stamps come from /auv/odom; no /clock callback per step
+    use_sim_time: true
     mission_file: config/missions/tidal_turbine.yaml
     initial_configuration: ''                   # name, configuration YAML, or '' = baseline
-    control_rate_hz: 0.0                        # 0: the mission file's control_rate_hz
+    control_rate_hz: 50.0                       # Hz, = 1 / the simulator's dt (0: the mission's)
     task_count: 0                               # 0: every task
-    optimizer_wait: 60.0                        # wall s for the service to appear (cold numba compile)
-    optimizer_timeout: 60.0                     # wall s for an answer
+    lookahead: true                             # ask for task k+1 while task k flies
+    lookahead_tolerance: 0.5                    # m
+    lookahead_margin: 0.7                       # share of the task's remaining wall time
+    ensemble: 0                                 # 0: the optimizer's default
+    beta: 0.0                                   # 0: the optimizer's default
+    faults: ['']                                # '<thruster>[=<kind>[:<value>]]@<task>:<s>'
+    optimizer_wait: 60.0                        # wall s for the service to appear
+    optimizer_timeout: 120.0                    # wall s for an answer
     parameter_timeout: 10.0                     # wall s for a set_parameters answer
-    settle_time: 3.0                            # sim s, >= controller blend_time
+    settle_time: 1.5                            # sim s, >= controller blend_time
     start_tolerance: 0.05                       # m
-    settle_speed: 0.003                         # m/s: at rest below this speed ...
-    settle_rate: 0.003                          # rad/s: ... and this angular rate
-    settle_timeout: 30.0                        # sim s: start anyway (a configuration may never rest)
-    angle_tolerance_deg: 0.2                    # deg
+    settle_speed: 0.01                          # m/s: at rest below this speed ...
+    settle_rate: 0.01                           # rad/s: ... and this angular rate
+    settle_timeout: 30.0                        # sim s: start anyway
+    angle_tolerance_deg: 0.5                    # deg
     status_rate_hz: 2.0                         # Hz of sim time
     abort_error: 20.0                           # m
-    results_file: ""
+    max_task_rms: 0.5                           # m: above, the mission failed
+    wait_for_recorder: false                    # the bring-up sets it when it records
+    recorder_wait: 60.0                         # wall s
+    results_file: ''
+    optimizer_node: optimizer                   # peers, relative to this namespace
+    controller_node: controller
+    simulator_node: simulator
+    allocator_node: allocator

@@ -1,26 +1,34 @@
 """Launch the whole mission: ``ros2 launch auv_reconfig mission.launch.py``.
 
-For a real ROS 2 Jazzy install. It starts the same executables with the same
-parameter files as the bring-up of this repository (``auv-reconfig mission``,
-``auv_reconfig/app/mission.py``); a test parses both and checks they agree. Set the
-DDS isolation (ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_DOMAIN_ID) in the shell.
-When the supervisor exits (mission over) the launch shuts down.
+For a real ROS 2 Jazzy install. The node list, their order, which may be
+respawned and every parameter override come from ``auv_reconfig.app.suite``,
+the same description ``auv-reconfig mission`` (``auv_reconfig/app/mission.py``)
+runs, so the two cannot drift. Set the DDS isolation (ROS_AUTOMATIC_DISCOVERY_RANGE,
+ROS_DOMAIN_ID) in the shell.
 
 Arguments: ``mission`` (mission YAML); ``vehicle`` (vehicle YAML, default: the
 one the mission names, so every node simulates the same vehicle);
-``real_time_factor``; ``control_rate_hz`` (the simulator's dt is its inverse);
-``record`` (start the recorder, which writes runs/<UTC time>/bag with the
-mission and vehicle files inside).
+``namespace`` (the vehicle's namespace, default ``auv``: two launches with two
+namespaces fly two vehicles); ``use_sim_time`` (default true: every node but
+the simulator, which owns /clock, runs on sim time); ``real_time_factor``;
+``control_rate_hz`` (the simulator's dt is its inverse); ``record`` (start the
+recorder); ``output_dir`` (the run's folder: bag, results, loop statistics;
+default ``runs/<UTC time>`` under the launching shell's directory, printed at
+start).
+
+When the supervisor exits the launch shuts down; when it exits with an error
+(mission aborted or failed, bad input) ``ros2 launch`` exits non-zero too.
 """
 
 import os
+from datetime import UTC, datetime
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
     EmitEvent,
+    LogInfo,
     OpaqueFunction,
     RegisterEventHandler,
 )
@@ -29,53 +37,83 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from auv_reconfig.app import suite
+from auv_reconfig.ros import names
+
+TRUE = ('1', 'true', 'yes', 'on')
+
+
+class MissionFailed(RuntimeError):
+    """The supervisor ended with an error: the launch ends non-zero."""
+
+
+def supervisor_exit(event, context):
+    """On the supervisor's exit: shut down; raise (launch returns 1) when it failed."""
+    code = event.returncode
+    if code:
+        raise MissionFailed(f'supervisor exited with status {code}: the mission did not '
+                            'complete (see its log)')
+    return [EmitEvent(event=Shutdown(reason='mission complete'))]
+
 
 def _nodes(context):
-    share = get_package_share_directory('auv_reconfig')
+    share = get_package_share_directory(suite.PACKAGE)
     config = os.path.join(share, 'config')
     mission = os.path.abspath(LaunchConfiguration('mission').perform(context))
-    vehicle = LaunchConfiguration('vehicle').perform(context)
-    if not vehicle:
-        with open(mission, encoding='utf-8') as f:
-            vehicle = os.path.join(os.path.dirname(mission), yaml.safe_load(f)['vehicle'])
+    vehicle = LaunchConfiguration('vehicle').perform(context) or None
+    namespace = LaunchConfiguration('namespace').perform(context).strip('/')
+    sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() in TRUE
     rtf = float(LaunchConfiguration('real_time_factor').perform(context))
     rate = float(LaunchConfiguration('control_rate_hz').perform(context))
-    record = LaunchConfiguration('record').perform(context).lower() in ('1', 'true', 'yes')
+    record = LaunchConfiguration('record').perform(context).lower() in TRUE
+    output = LaunchConfiguration('output_dir').perform(context) or os.path.join(
+        'runs', datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ'))
+    output = os.path.abspath(output)
+    from auv_reconfig.core.mission import load_mission  # numerics: only when launching
 
-    def node(name, overrides):
-        return Node(package='auv_reconfig', executable=name, name=name, output='screen',
-                    namespace='auv',
-                    parameters=[os.path.join(config, f'{name}.yaml'), overrides])
-
-    supervisor = node('supervisor', {'mission_file': mission, 'control_rate_hz': rate})
-    actions = [
-        node('optimizer', {'vehicle_file': vehicle}),
-        node('simulator', {'vehicle_file': vehicle, 'mission_file': mission, 'dt': 1.0 / rate,
-                           'real_time_factor': rtf}),
-        node('controller', {'vehicle_file': vehicle}),
-        node('allocator', {'vehicle_file': vehicle}),
-        supervisor,
-        RegisterEventHandler(OnProcessExit(target_action=supervisor, on_exit=[
-            EmitEvent(event=Shutdown(reason='mission over'))])),
-    ]
-    if record:
-        actions.insert(0, node('recorder', {'mission_file': mission, 'vehicle_file': vehicle}))
+    m = load_mission(mission, vehicle_path=vehicle)
+    vehicle = os.path.abspath(m.vehicle_path)
+    overrides = suite.overrides(mission, vehicle, rate, rtf, output, record=record,
+                                base=m.vehicle.baseline_configuration,
+                                current=m.tasks[0].current)
+    actions = [LogInfo(msg=f'auv_reconfig: namespace /{namespace}, run folder {output}')]
+    supervisor = None
+    for spec in suite.SUITE:
+        if spec.name == names.RECORDER and not record:
+            continue
+        node = Node(package=suite.PACKAGE, executable=spec.name, name=spec.name,
+                    namespace=namespace, output='screen', respawn=spec.respawn,
+                    respawn_delay=suite.RESPAWN_DELAYS[0],
+                    parameters=[os.path.join(config, f'{spec.name}.yaml'),
+                                overrides[spec.name],
+                                {'use_sim_time': sim_time and spec.sim_time}])
+        actions.append(node)
+        if spec.name == names.SUPERVISOR:
+            supervisor = node
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=supervisor,
+                                                      on_exit=supervisor_exit)))
     return actions
 
 
 def generate_launch_description():
-    """Recorder, optimizer, simulator, controller, allocator and supervisor processes."""
-    share = get_package_share_directory('auv_reconfig')
+    """One vehicle's suite: recorder, optimizer, simulator, controller, allocator, supervisor."""
+    share = get_package_share_directory(suite.PACKAGE)
     return LaunchDescription([
         DeclareLaunchArgument('mission', default_value=os.path.join(
             share, 'config', 'missions', 'tidal_turbine.yaml'), description='mission YAML'),
         DeclareLaunchArgument('vehicle', default_value='',
                               description="vehicle YAML ('' = the mission's vehicle)"),
+        DeclareLaunchArgument('namespace', default_value=names.DEFAULT_NAMESPACE,
+                              description="the vehicle's namespace"),
+        DeclareLaunchArgument('use_sim_time', default_value='true',
+                              description='every node but the simulator on /clock'),
         DeclareLaunchArgument('real_time_factor', default_value='5.0',
                               description='sim s per wall s at most (0 = unlimited)'),
         DeclareLaunchArgument('control_rate_hz', default_value='50.0',
                               description='control and simulation rate, Hz'),
         DeclareLaunchArgument('record', default_value='true',
                               description='record the run with the recorder node'),
+        DeclareLaunchArgument('output_dir', default_value='',
+                              description="the run's folder ('' = runs/<UTC time>)"),
         OpaqueFunction(function=_nodes),
     ])

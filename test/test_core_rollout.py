@@ -187,6 +187,8 @@ def test_initial_state_puts_the_tracking_point_on_the_reference(heavy_mission, t
 class _MovingStart:
     """A task stand-in whose reference starts in motion (the mission's all start at rest)."""
 
+    start_time = 0.0
+
     def __init__(self, pos, vel):
         self.pos, self.vel = np.asarray(pos, float), np.asarray(vel, float)
 

@@ -1,79 +1,161 @@
-"""launch/mission.launch.py names the bring-up's executables and parameter files.
+"""launch/mission.launch.py: the suite of app/suite.py, its arguments and its exit rule.
 
-The ``launch`` package cannot be installed here, so the file is read with ``ast``:
-every ``Node(...)`` call's ``executable=`` and the ``<name>.yaml`` parameter file
-it passes must match ``auv_reconfig.bringup.NODES`` and the files the bring-up
-uses (``config/<name>.yaml``), which must exist and be installed by setup.py.
+``launch`` and ``launch_ros`` are not installable here (users have them on a
+ROS install, where the file was run by hand), so the launch file is loaded
+against small stand-ins of the classes it uses that record what they are
+given. That is enough to check what the file decides: every node of
+``app.suite.SUITE`` (and only the recorder left out without recording), the
+namespace and sim-time arguments reaching every node, the parameter files and
+overrides the bring-up uses, the run folder, and the supervisor's exit:
+shutdown when it succeeds, an exception (``ros2 launch`` then exits 1) when it
+fails.
 """
 
-import ast
+import importlib.util
+import sys
+import types
 from pathlib import Path
 
+import pytest
 import yaml
 
 from auv_reconfig.app import mission as bringup
+from auv_reconfig.app import suite
+from auv_reconfig.ros import names
 
 REPO = Path(__file__).resolve().parent.parent
 LAUNCH = REPO / 'launch' / 'mission.launch.py'
 
 
-def launch_nodes():
-    """{executable: [yaml file names]} the launch file starts.
+class _Recorded:
+    """A stand-in action: remembers its positional and keyword arguments."""
 
-    Every node goes through its helper ``node(name, overrides)``, which must start
-    executable ``name`` as node ``name`` with ``config/<name>.yaml``.
-    """
-    tree = ast.parse(LAUNCH.read_text())
-    helper = next(f for f in ast.walk(tree)
-                  if isinstance(f, ast.FunctionDef) and f.name == 'node')
-    (call,) = [c for c in ast.walk(helper)
-               if isinstance(c, ast.Call) and getattr(c.func, 'id', None) == 'Node']
-    kw = {k.arg: k.value for k in call.keywords}
-    assert kw['package'].value == 'auv_reconfig'
-    assert kw['executable'].id == kw['name'].id == 'name'  # node name = executable name
-    files = ast.unparse(kw['parameters'])
-    assert "f'{name}.yaml'" in files
-    nodes = {}
-    for c in ast.walk(tree):
-        if isinstance(c, ast.Call) and getattr(c.func, 'id', None) == 'node':
-            name = c.args[0].value
-            nodes[name] = [f'{name}.yaml']
-    return nodes
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
 
 
-def test_launch_file_matches_the_bringup():
-    nodes = launch_nodes()
-    assert set(nodes) == set(bringup.NODES) | {bringup.RECORDER}
-    for name, files in nodes.items():
-        assert f'{name}.yaml' in files
-        assert bringup.params_file(Path('/p'), name).name == f'{name}.yaml'
+class _Config:
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context[self.name]
+
+
+@pytest.fixture
+def launch_file(monkeypatch):
+    """The launch file as a module, on stand-ins of launch and launch_ros."""
+    fake = {}
+    for mod in ('launch', 'launch.actions', 'launch.event_handlers', 'launch.events',
+                'launch.substitutions', 'launch_ros', 'launch_ros.actions'):
+        fake[mod] = types.ModuleType(mod)
+    fake['launch'].LaunchDescription = lambda actions: list(actions)
+    for cls in ('DeclareLaunchArgument', 'EmitEvent', 'LogInfo', 'OpaqueFunction',
+                'RegisterEventHandler'):
+        setattr(fake['launch.actions'], cls, type(cls, (_Recorded,), {}))
+    fake['launch.event_handlers'].OnProcessExit = type('OnProcessExit', (_Recorded,), {})
+    fake['launch.events'].Shutdown = type('Shutdown', (_Recorded,), {})
+    fake['launch.substitutions'].LaunchConfiguration = _Config
+    fake['launch_ros.actions'].Node = type('Node', (_Recorded,), {})
+    for name, mod in fake.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+    share = types.ModuleType('ament_index_python.packages')
+    share.get_package_share_directory = lambda pkg: str(REPO)
+    monkeypatch.setitem(sys.modules, 'ament_index_python.packages', share)
+    spec = importlib.util.spec_from_file_location('mission_launch', LAUNCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _defaults(description):
+    return {a.args[0]: a.kwargs['default_value'] for a in description
+            if type(a).__name__ == 'DeclareLaunchArgument'}
+
+
+def _nodes(launch_file, tmp_path, **arguments):
+    description = launch_file.generate_launch_description()
+    context = {**_defaults(description), 'output_dir': str(tmp_path / 'run'), **arguments}
+    (opaque,) = [a for a in description if type(a).__name__ == 'OpaqueFunction']
+    actions = opaque.kwargs['function'](context)
+    return [a for a in actions if type(a).__name__ == 'Node'], actions
+
+
+def test_arguments(launch_file):
+    args = _defaults(launch_file.generate_launch_description())
+    assert set(args) == {'mission', 'vehicle', 'namespace', 'use_sim_time', 'real_time_factor',
+                         'control_rate_hz', 'record', 'output_dir'}
+    assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
+
+
+def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
+    nodes, _ = _nodes(launch_file, tmp_path, namespace='auv2')
+    assert [n.kwargs['executable'] for n in nodes] == [s.name for s in suite.SUITE]
+    mission = str(REPO / 'config' / 'missions' / 'tidal_turbine.yaml')
+    for node, spec in zip(nodes, suite.SUITE, strict=True):
+        kw = node.kwargs
+        assert kw['name'] == kw['executable'] == spec.name and kw['namespace'] == 'auv2'
+        assert kw['respawn'] == spec.respawn
+        files, overrides, sim = kw['parameters']
+        assert Path(files) == REPO / 'config' / f'{spec.name}.yaml'
+        assert sim == {'use_sim_time': spec.sim_time}
+        assert overrides['counts_file'].startswith(str(tmp_path / 'run'))
+        if spec.name == names.SUPERVISOR:
+            assert overrides['mission_file'] == mission
+            assert overrides['results_file'] == str(tmp_path / 'run' / 'results.json')
+        if spec.name == names.RECORDER:
+            assert overrides['output'] == str(tmp_path / 'run' / 'bag')
+    no_record, _ = _nodes(launch_file, tmp_path, record='false', use_sim_time='false')
+    assert names.RECORDER not in [n.kwargs['executable'] for n in no_record]
+    assert all(n.kwargs['parameters'][2] == {'use_sim_time': False} for n in no_record)
+
+
+def test_supervisor_exit_ends_the_launch_with_its_status(launch_file, tmp_path):
+    nodes, actions = _nodes(launch_file, tmp_path)
+    (handler,) = [a for a in actions if type(a).__name__ == 'RegisterEventHandler']
+    on_exit = handler.args[0]
+    supervisor = [n for n in nodes if n.kwargs['executable'] == names.SUPERVISOR][0]
+    assert on_exit.kwargs['target_action'] is supervisor
+    callback = on_exit.kwargs['on_exit']
+    (shutdown,) = callback(types.SimpleNamespace(returncode=0), None)
+    assert type(shutdown).__name__ == 'EmitEvent'
+    with pytest.raises(launch_file.MissionFailed, match='status 1'):
+        callback(types.SimpleNamespace(returncode=1), None)
+
+
+def test_bringup_uses_the_same_suite_and_files(tmp_path):
+    assert set(bringup.NODES) | {bringup.RECORDER} == {s.name for s in suite.SUITE}
+    for s in suite.SUITE:
+        assert bringup.params_file(Path('/p'), s.name).name == f'{s.name}.yaml'
 
 
 def test_parameter_files_exist_keyed_by_node_name():
-    for name in (*bringup.NODES, bringup.RECORDER):
-        data = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())
+    for s in suite.SUITE:
+        data = yaml.safe_load((REPO / 'config' / f'{s.name}.yaml').read_text())
         # '/**/<node>' matches the node in any namespace (a bare '<node>' would not).
-        assert list(data) == [f'/**/{name}'] and 'ros__parameters' in data[f'/**/{name}']
+        assert list(data) == [f'/**/{s.name}'] and 'ros__parameters' in data[f'/**/{s.name}']
 
 
 def test_every_node_is_a_console_script():
     setup = (REPO / 'setup.py').read_text()
-    for name in bringup.NODES:
-        assert f"'{name} = auv_reconfig.nodes.{name}:main'" in setup
+    for s in suite.SUITE:
+        assert f"'{s.name} = auv_reconfig.nodes.{s.name}:console'" in setup
 
 
 def test_yaml_defaults_equal_the_declared_defaults():
-    """config/<node>.yaml and the code defaults agree, except paths set per install."""
+    """config/<node>.yaml and the code defaults agree: a bare ros2 run behaves as a launch."""
     import importlib
 
-    for name in bringup.NODES:
-        module = importlib.import_module(f'auv_reconfig.nodes.{name}')
-        data = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())[f'/**/{name}'][
-            'ros__parameters']
+    for s in suite.SUITE:
+        if s.name == names.RECORDER:
+            continue  # declared one by one in the node (no PARAMS table)
+        module = importlib.import_module(f'auv_reconfig.nodes.{s.name}')
+        data = yaml.safe_load((REPO / 'config' / f'{s.name}.yaml').read_text())[
+            f'/**/{s.name}']['ros__parameters']
         declared = {p.name: p.default for p in module.PARAMS}
         for key, value in data.items():
             if key == 'use_sim_time':
+                assert value == s.sim_time, f'{s.name}.yaml: use_sim_time must be {s.sim_time}'
                 continue
-            assert key in declared, f'{name}.yaml: unknown parameter {key}'
-            if key not in ('initial_pose', 'mission_file'):
-                assert value == declared[key], f'{name}.{key}: {value} != {declared[key]}'
+            assert key in declared, f'{s.name}.yaml: unknown parameter {key}'
+            assert value == declared[key], f'{s.name}.{key}: {value} != {declared[key]}'

@@ -14,6 +14,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import Point
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
 from auv_reconfig.core import optimizer as core_optimizer
 from auv_reconfig.core.tasks import Task
@@ -33,7 +34,8 @@ def running(request):
     """(optimizer node, client node, client executor); the optimizer spins in a thread."""
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    node = OptimizerNode(context=ctx)
+    # nice 0: an in-process node must not lower the priority of the whole test run.
+    node = OptimizerNode(context=ctx, parameter_overrides=[Parameter('nice', value=0)])
     ex = MultiThreadedExecutor(num_threads=4, context=ctx)
     ex.add_node(node)
     thread = threading.Thread(target=ex.spin, daemon=True)
@@ -103,7 +105,8 @@ def test_real_ga_answer_and_progress(running):
     assert res.success, res.message
     chosen = cv.config_from_msg(res.chosen, node.vehicle, 'chosen')
     assert chosen.name == 'hold_short_optimised'
-    assert res.chosen_fitness.objective <= res.current_fitness.objective + 1e-12
+    # Never worse than what flies now, on the objective searched (the ensemble's).
+    assert res.chosen_ensemble.objective <= res.current_ensemble.objective + 1e-12
     end = time.monotonic() + 5.0
     while len(progress) < res.generations_done and time.monotonic() < end:
         cex.spin_once(timeout_sec=0.05)

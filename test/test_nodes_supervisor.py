@@ -53,6 +53,9 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
     ]
     supervisor = SupervisorNode(context=ctx, namespace='auv', parameter_overrides=_params(
         mission_file=mission, task_count=1, optimizer_wait=0.5, settle_time=1.0,
+        control_rate_hz=20.0,
+        # The fixed baseline cannot track in the current (1.8 m RMS): let it complete.
+        max_task_rms=5.0,
         results_file=str(results)))
     nodes.append(supervisor)
     probe = rclpy.create_node('probe', context=ctx)
@@ -76,7 +79,8 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
         rclpy.try_shutdown(context=ctx)
     (event,) = events
     assert not event.success and not event.applied
-    assert event.message.startswith('optimizer absent: /optimizer/reconfigure not available')
+    assert event.message.startswith(
+        'optimizer absent: /auv/optimizer/reconfigure not available')
     assert event.new_config.name == event.old_config.name == 'rsm_fixed'
     (task,) = json.loads(results.read_text())['tasks']
     assert task['completed'] and task['name'] == 'transit'

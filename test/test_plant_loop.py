@@ -7,6 +7,7 @@ rollout's from the same initial state. ``write_short_mission`` is the short
 three-task mission the node and system tests fly as well.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -60,8 +61,11 @@ def write_short_mission(directory, **replace):
     return path
 
 
-def fly(mission, tasks, choose):
-    """Run the sequencer over ``tasks`` with the model in the loop; ``choose(task)`` answers."""
+def fly(mission, tasks, choose, lookahead=False):
+    """Run the sequencer over ``tasks`` with the model in the loop; ``choose(task)`` answers.
+
+    With ``lookahead`` the answer for the next task is given (at once) when a task starts.
+    """
     vehicle = mission.vehicle
     base = vehicle.baseline_configuration
     dt = tasks[0].dt
@@ -72,7 +76,8 @@ def fly(mission, tasks, choose):
     alloc = Allocator(vehicle.thrusters, vehicle.allocation_weights, base.azimuth,
                       base.elevation)
     seq = MissionSequencer(vehicle, tasks, base, settle_time=2.0, start_tolerance=0.05,
-                           settle_timeout=60.0, angle_tolerance=math.radians(0.2))
+                           settle_timeout=60.0, angle_tolerance=math.radians(0.2),
+                           lookahead=lookahead)
     cfg = base
     current = np.asarray(tasks[0].current, dtype=float)
     ref = (x0[:6], np.zeros(6), np.zeros(6))
@@ -94,6 +99,15 @@ def fly(mission, tasks, choose):
                 config = choose(arg)
                 _, cfg = seq.answer(config is not None, config, 'test', wall=0.0,
                                     t=plant.time)
+                plant.set_angle_targets(cfg.azimuth, cfg.elevation)
+            elif action == 'lookahead':
+                ev = seq.lookahead_request(arg, plant.time, 0.0)
+                seq.lookahead_answer(arg, ev, True, choose(tasks[arg]), 'ahead', 0.0,
+                                     t=plant.time)
+            elif action == 'apply':  # a ready look-ahead answer, applied at the task change
+                plant.set_current(seq.task.current)
+                current = np.asarray(seq.task.current, dtype=float)
+                cfg = arg
                 plant.set_angle_targets(cfg.azimuth, cfg.elevation)
         if seq.phase == 'done':
             return seq
@@ -124,6 +138,49 @@ def test_every_task_flown_with_the_rollouts_tracking(mission):
         assert rec.metrics.energy == pytest.approx(same.energy[0], rel=0.05)
     # The first task needed the big servo move from the baseline (90 deg of elevation).
     assert seq.records[0].t_applied - seq.records[0].t_answer >= 1.5
+
+
+def test_lookahead_answers_make_task_changes_short(mission):
+    """Asked ahead: after the first task, a change takes only the servos and the settle."""
+    vehicle = mission.vehicle
+    hand = vehicle.configuration('vectored_hand')
+    tilted = dataclasses.replace(hand, name='tilted',
+                                 elevation=hand.elevation + np.radians([10, -10, 0, 0]))
+    tasks = mission_tasks(mission, control_rate_hz=50.0)
+    configs = {'transit': hand, 'survey': tilted, 'hover': hand}
+    seq = fly(mission, tasks, lambda task: configs[task.name].renamed(f'{task.name}_cfg'),
+              lookahead=True)
+    triggers = [e.trigger for e in seq.events]
+    assert triggers == ['task_change', 'look_ahead', 'look_ahead']
+    for rec in seq.records[1:]:
+        assert rec.success and rec.applied and rec.metrics.steps == rec.steps
+        # The servos turn 10 deg in about 0.5 s; the settle is 2 s: well under 6 s.
+        assert rec.t_start - rec.t_change <= 6.0, rec.name
+        assert rec.config.name == f'{rec.name}_cfg'
+    assert seq.records[0].t_start - seq.records[0].t_change >= 2.0
+
+
+def test_a_lookahead_answer_is_dropped_when_the_vehicle_is_not_where_it_assumed(mission):
+    """Beyond the tolerance (or after a fault) the change falls back to hold and ask."""
+    vehicle = mission.vehicle
+    tasks = mission_tasks(mission, control_rate_hz=20.0)
+    seq = MissionSequencer(vehicle, tasks, vehicle.baseline_configuration,
+                           lookahead_tolerance=0.0)
+    ev = seq.lookahead_request(1, 0.0, 0.0)
+    seq.index = 0
+    seq.lookahead_answer(1, ev, True, vehicle.configuration('vectored_hand'), 'ahead', 0.0)
+    actions = []
+    seq._begin(1, 10.0, 0.0, actions, np.r_[tasks[1].start_pose()[:3] + [0.0, 0.3, 0.0],
+                                             0.0, 0.0, 0.0])
+    assert actions[0][0] == 'request' and seq.event.trigger == 'task_change'
+    seq2 = MissionSequencer(vehicle, tasks, vehicle.baseline_configuration)
+    seq2.index = 0
+    seq2.lookahead_answer(1, seq2.lookahead_request(1, 0.0, 0.0), True,
+                          vehicle.configuration('vectored_hand'), 'ahead', 0.0)
+    seq2.fault(seq2.health, 5.0, 'a thruster died')  # the answer assumed the old health
+    actions = []
+    seq2._begin(1, 10.0, 0.0, actions, np.r_[tasks[1].start_pose()[:3], 0.0, 0.0, 0.0])
+    assert actions[0][0] == 'request'
 
 
 def test_failed_reconfiguration_keeps_the_configuration(mission):

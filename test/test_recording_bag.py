@@ -1,7 +1,10 @@
 """Bag writer/reader round trips (no DDS): rosbag2 layout, independent readers, crashes.
 
-Messages are serialized with rclpy's own CDR serializer (no rclpy.init needed), so
-the bytes are exactly what a generic subscription would hand the recorder.
+Messages are serialized with rclpy's own CDR serializer (no rclpy.init needed) and
+cut to their CDR length, so the bytes are what a generic subscription hands the
+recorder: ``serialize_message`` sizes its buffer by an estimate and can leave up to
+8 bytes of padding behind a message (PropulsionConfig measured 196 bytes against 188
+on the wire), which strict readers such as rosbags refuse.
 """
 
 import os
@@ -64,6 +67,19 @@ MAKERS = {
 }
 
 
+def wire_bytes(msg):
+    """CDR bytes of ``msg`` as DDS carries them: serialized, without trailing padding."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    data = serialize_message(msg)
+    name = normalize_type(f'{type(msg).__module__.split(".")[0]}/{type(msg).__name__}')
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(full_definition(name), name))
+    md = store.get_msgdef(name)
+    _, end = md.deserialize_cdr_le(data[4:], 0, md.cls, store)
+    return data[:4 + end]
+
+
 def write_bag(path, n=50, **kwargs):
     """Write n messages per topic, interleaved, 10 ms apart; return the payloads."""
     sent = {t: [] for t in MAKERS}
@@ -75,7 +91,7 @@ def write_bag(path, n=50, **kwargs):
         k = 0
         for i in range(n):
             for topic, (_, make) in MAKERS.items():
-                data = serialize_message(make(i))
+                data = wire_bytes(make(i))
                 bag.write(topic, data, T0 + k * 10_000_000)
                 sent[topic].append(data)
                 k += 1

@@ -1,28 +1,32 @@
 """``auv-reconfig mission``: the whole mission across the separate node processes.
 
-Starts every node as its own process from ``<install>/lib/auv_reconfig/<name>``
-with ``--ros-args --params-file <share>/config/<name>.yaml`` and the overrides
-of this run, all with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and one
-``ROS_DOMAIN_ID`` picked for the run; waits for the supervisor to finish the
-mission; then stops the others. Ctrl-C, SIGTERM or the death of any node shuts
-everything down: each child runs in its own process group, which gets SIGINT,
-then SIGTERM, then SIGKILL after timeouts, so no process is left behind (and a
-child whose parent dies gets SIGTERM from the kernel).
+Starts the suite of ``app.suite.SUITE`` (each node its own process from
+``<install>/lib/auv_reconfig/<name>`` with ``--ros-args -r __ns:=/<namespace>
+--params-file <share>/config/<name>.yaml`` and this run's overrides), all with
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and one ``ROS_DOMAIN_ID`` for the
+run, after checking that no other simulator or supervisor is on that domain;
+waits for the supervisor to finish the mission; then stops the others.
+
+What the mission cannot lose (simulator, controller, allocator, supervisor)
+ends the run when it dies; what it can (optimizer, recorder) is restarted with
+back-off while the mission goes on with the configuration it has (a restarted
+recorder writes ``bag-<n>``). Ctrl-C or SIGTERM stops everything: each child
+runs in its own process group, which gets SIGINT, then SIGTERM, then SIGKILL
+after timeouts, so no process is left behind (and a child whose parent dies
+gets SIGTERM from the kernel).
 
 The run goes to ``<output>/<UTC timestamp>/``: node logs, the run's parameter
-overrides per node (``params/``), ``results.json``
-(supervisor), ``loop_stats.json`` (simulator), ``summary.json`` and, when the
-recorder executable is installed, ``bag/`` plus the report of
-``auv-reconfig report``. At the end a per-task table is printed: configuration
-chosen, tracking RMS and energy of the distributed run, the in-process rollout
-of the same configuration from the same initial state, the fixed
-configuration's figures (vehicle baseline, in-process rollout), and the
-control-loop and reconfiguration timings.
+overrides per node (``params/``), ``results.json`` (supervisor),
+``loop_stats.json`` (simulator), the messages each node published
+(``counts/``), ``summary.json`` and, when recorded, ``bag/`` (repaired if a
+recorder was killed) plus the report of ``auv-reconfig report``. At the end a
+per-task table is printed: configuration chosen, tracking RMS and energy of the
+distributed run, the in-process rollout of the same configuration from the
+same initial state, the fixed configuration's figures, every reconfiguration's
+trigger, answer time, generations and interruption, and the loop's timings.
 """
 
-import argparse
 import json
-import math
 import os
 import shutil
 import signal
@@ -33,14 +37,15 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from auv_reconfig.app import suite
+from auv_reconfig.app.common import Parser, UsageError
 from auv_reconfig.ros import names
 
-NODES = names.NODES
+NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER)
 RECORDER = names.RECORDER
-PACKAGE = 'auv_reconfig'
+PACKAGE = suite.PACKAGE
 STOP_TIMEOUTS = (5.0, 3.0, 2.0)  # s after SIGINT, SIGTERM, SIGKILL
-# Log line of a node that is ready: the ones started before it wait for it.
-READY_MARKERS = {'optimizer': 'serving ', RECORDER: 'recording '}
+CLASH_DISCOVERY = 1.5  # s the domain check listens for other nodes
 
 
 class BringupError(Exception):
@@ -52,7 +57,7 @@ def install_prefix():
     """The prefix holding lib/auv_reconfig/<node> (from AMENT_PREFIX_PATH, else ./install)."""
     candidates = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
                   if p]
-    candidates.append(Path(__file__).resolve().parents[1] / 'install' / PACKAGE)
+    candidates.append(Path(__file__).resolve().parents[2] / 'install' / PACKAGE)
     for prefix in candidates:
         if (prefix / 'lib' / PACKAGE / 'supervisor').is_file():
             return prefix
@@ -82,17 +87,6 @@ def domain_id():
     return 1 + os.getpid() % 100
 
 
-def _fmt(value):
-    """A ROS parameter value on the command line (floats always with a point)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return '.inf' if value == math.inf else repr(value)
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_fmt(float(v)) for v in value) + ']'
-    return str(value)
-
-
 def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAULT_NAMESPACE):
     """Argv of one node: executable, namespace, its params file, then this run's overrides.
 
@@ -105,13 +99,47 @@ def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAU
     if run_params is not None:
         import yaml
 
-        values = {k: ([float(x) for x in v] if isinstance(v, (list, tuple)) else v)
-                  for k, v in overrides.items()}
+        values = {k: ([x if isinstance(x, str) else float(x) for x in v]
+                      if isinstance(v, (list, tuple)) else v) for k, v in overrides.items()}
         Path(run_params).write_text(yaml.safe_dump({f'/**/{name}': {'ros__parameters': values}}))
         return argv + ['--params-file', str(run_params)]
     for key, value in overrides.items():
         argv += ['-p', f'{key}:={_fmt(value)}']
     return argv
+
+
+def _fmt(value):
+    """A ROS parameter value on the command line (floats always with a point)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return '.inf' if value == float('inf') else repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_fmt(float(v)) for v in value) + ']'
+    return str(value)
+
+
+def domain_clash(domain, namespace, wait=CLASH_DISCOVERY):
+    """Nodes named simulator or supervisor already on ``domain`` (in any namespace)."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(domain))
+    try:
+        node = rclpy.create_node('auv_reconfig_domain_check', context=ctx,
+                                 enable_rosout=False, start_parameter_services=False)
+        end = time.monotonic() + wait
+        found = []
+        while time.monotonic() < end:
+            found = [f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()
+                     if n in (names.SIMULATOR, names.SUPERVISOR)]
+            if found:
+                break
+            time.sleep(0.1)
+        node.destroy_node()
+        return found
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 # -- processes ------------------------------------------------------------------------
@@ -130,7 +158,8 @@ class Child:
         self._marker = ready_marker
         if ready_marker is None:
             self.ready.set()
-        self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115 - closed in stop()
+        self._log = open(log_path, 'a', encoding='utf-8')  # noqa: SIM115 - closed in close()
+        self.started = time.monotonic()
         self.proc = subprocess.Popen([*_PDEATHSIG, *argv], env=env, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                      start_new_session=True, text=True, bufsize=1)
@@ -194,7 +223,6 @@ def stop_all(children):
         c.close()
 
 
-# -- the run ----------------------------------------------------------------------------
 def _wait_ready(child, timeout, interrupted):
     """Wait until ``child`` is ready, dies, the user interrupts, or ``timeout`` s pass."""
     end = time.monotonic() + timeout
@@ -204,10 +232,10 @@ def _wait_ready(child, timeout, interrupted):
     return True
 
 
+# -- options ----------------------------------------------------------------------------
 def parse_args(argv):
-    """Command-line options of ``auv-reconfig mission``."""
-    ap = argparse.ArgumentParser(prog='auv-reconfig mission', description=__doc__.split(
-        '\n\n')[0])
+    """Command-line options of ``auv-reconfig mission``; UsageError (one line) if bad."""
+    ap = Parser(prog='auv-reconfig mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default=None, help='mission YAML (default: the installed '
                     'config/missions/tidal_turbine.yaml)')
     ap.add_argument('--real-time-factor', type=float, default=5.0,
@@ -215,6 +243,8 @@ def parse_args(argv):
     ap.add_argument('--control-rate', type=float, default=50.0,
                     help='control and simulation rate, Hz (default 50; 0 = the mission file\'s)')
     ap.add_argument('--tasks', type=int, default=0, help='run only the first N tasks (0 = all)')
+    ap.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
+                    help=f'namespace of the vehicle\'s nodes (default {names.DEFAULT_NAMESPACE})')
     ap.add_argument('--output', default='runs', help='directory for the run folder (default '
                     'runs/)')
     ap.add_argument('--no-record', action='store_true', help='do not start the recorder')
@@ -222,6 +252,15 @@ def parse_args(argv):
                     help='wall s the supervisor waits for the optimizer to appear')
     ap.add_argument('--no-optimizer', action='store_true',
                     help='do not start the optimizer (the mission runs on the baseline)')
+    ap.add_argument('--no-lookahead', action='store_true',
+                    help='hold and ask at every task change instead of asking ahead')
+    ap.add_argument('--perturb', default=None, metavar='SPEC',
+                    help='fly a truth plant that differs from the controller\'s model: seed=N '
+                    '(drawn from the vehicle\'s uncertainty block) or factors, e.g. '
+                    'added_mass=1.2,damping=0.8,current_error=0.1:0:0[,noise]')
+    ap.add_argument('--fault', action='append', default=[], metavar='SPEC',
+                    help='inject a thruster fault: <thruster>[=<kind>[:<value>]]@<task>:<s>, '
+                    'e.g. bow_vertical@survey:20 (repeatable)')
     ap.add_argument('--timeout', type=float, default=0.0,
                     help='wall s after which the mission is stopped (0 = none)')
     ap.add_argument('--quiet', action='store_true', help='do not echo the supervisor log')
@@ -238,12 +277,21 @@ def _check_args(args):
         raise BringupError(f'--tasks: must be >= 0, got {args.tasks}')
     if not (args.optimizer_wait >= 0):
         raise BringupError(f'--optimizer-wait: must be >= 0, got {args.optimizer_wait}')
+    if not (args.timeout >= 0):
+        raise BringupError(f'--timeout: must be >= 0 s, got {args.timeout}')
+    ns = args.namespace.strip('/')
+    if not ns or not all(p and (p[0].isalpha() or p[0] == '_')
+                         and all(c.isalnum() or c == '_' for c in p) for p in ns.split('/')):
+        raise BringupError(f'--namespace: must be a ROS namespace (letters, digits, _), got '
+                           f'{args.namespace!r}')
 
 
 def plan(args, prefix, run_dir):
-    """(mission, tasks, {node: overrides}) of this run; validates the mission first."""
+    """(mission, tasks, {node: overrides}) of this run; validates every input first."""
+    from auv_reconfig.core.faults import parse_fault_spec
     from auv_reconfig.core.mission import load_mission
     from auv_reconfig.core.sequencer import mission_tasks
+    from auv_reconfig.core.uncertainty import parse_perturbation, simulator_parameters
 
     mission_path = Path(args.mission) if args.mission else (
         prefix / 'share' / PACKAGE / 'config' / 'missions' / 'tidal_turbine.yaml')
@@ -251,28 +299,82 @@ def plan(args, prefix, run_dir):
     try:
         mission = load_mission(mission_path)
         tasks = mission_tasks(mission, args.control_rate, args.tasks)
+        perturbation = (simulator_parameters(parse_perturbation(args.perturb, mission.vehicle))
+                        if args.perturb else None)
+        for spec in args.fault:
+            fault = parse_fault_spec(spec, mission.vehicle.thrusters)
+            if fault.task not in [t.name for t in tasks]:
+                raise ValueError(f'--fault: no task {fault.task!r} in this run (tasks: '
+                                 f'{", ".join(t.name for t in tasks)})')
     except ValueError as exc:
         raise BringupError(str(exc)) from None
-    vehicle_file = str(Path(mission.vehicle_path).resolve())
-    base = mission.vehicle.baseline_configuration
-    dt = tasks[0].dt
-    rtf = math.inf if args.real_time_factor in (0.0, math.inf) else args.real_time_factor
-    overrides = {
-        'optimizer': {'vehicle_file': vehicle_file},
-        'simulator': {'vehicle_file': vehicle_file, 'mission_file': str(mission_path),
-                      'dt': dt, 'real_time_factor': rtf,
-                      'current': list(tasks[0].current),
-                      'stats_file': str(run_dir / 'loop_stats.json')},
-        'controller': {'vehicle_file': vehicle_file, 'kp': list(base.kp),
-                       'kd': list(base.kd), 'tracking_point': list(base.tracking_point),
-                       'current': list(tasks[0].current)},
-        'allocator': {'vehicle_file': vehicle_file},
-        'supervisor': {'mission_file': str(mission_path),
-                       'control_rate_hz': 1.0 / dt, 'task_count': int(args.tasks),
-                       'optimizer_wait': float(args.optimizer_wait),
-                       'results_file': str(run_dir / 'results.json')},
-    }
+    overrides = suite.overrides(
+        str(mission_path), str(Path(mission.vehicle_path).resolve()), 1.0 / tasks[0].dt,
+        args.real_time_factor, run_dir, record=not args.no_record, task_count=args.tasks,
+        base=mission.vehicle.baseline_configuration, current=tasks[0].current,
+        perturbation=perturbation, faults=args.fault, lookahead=not args.no_lookahead,
+        optimizer_wait=args.optimizer_wait)
     return mission, tasks, overrides
+
+
+# -- the run ----------------------------------------------------------------------------
+class Suite:
+    """The run's node processes: start, watch, respawn the non-essential ones, stop."""
+
+    def __init__(self, prefix, overrides, env, run_dir, namespace, echo):
+        self.prefix, self.overrides, self.env = prefix, overrides, env
+        self.run_dir, self.namespace, self.echo = run_dir, namespace, echo
+        self.children = {}  # name -> Child (the live one)
+        self.dead = []  # Child objects that ended (for stop_all's bookkeeping)
+        self.restarts = {}  # name -> count
+        self.due = {}  # name -> monotonic time of the next restart
+        self.events = []  # what happened to non-essential nodes
+
+    def start(self, name, restart=0):
+        """Start node ``name`` (the ``restart``-th restart of it)."""
+        overrides = dict(self.overrides.get(name, {}))
+        if name == RECORDER and restart:
+            overrides['output'] = str(self.run_dir / f'bag-{restart + 1}')
+        argv = node_command(self.prefix, name, overrides,
+                            self.run_dir / 'params' / f'{name}.yaml', self.namespace)
+        child = Child(name, argv, self.env, self.run_dir / 'logs' / f'{name}.log',
+                      echo=(name == names.SUPERVISOR and self.echo),
+                      ready_marker=suite.spec(name).ready_marker)
+        self.children[name] = child
+        return child
+
+    def watch(self, now):
+        """Respawn what died and may be restarted; return an essential node that died."""
+        for name, child in list(self.children.items()):
+            code = child.poll()
+            if code is None:
+                continue
+            spec = suite.spec(name)
+            if spec.essential:
+                return child
+            del self.children[name]
+            self.dead.append(child)
+            n = self.restarts.get(name, 0)
+            delay = suite.RESPAWN_DELAYS[min(n, len(suite.RESPAWN_DELAYS) - 1)]
+            self.due[name] = now + delay
+            self.events.append({'node': name, 'event': 'died', 'status': code,
+                                'restart_in_s': delay})
+            print(f'bring-up: {name} died (status {code}); the mission goes on without it, '
+                  f'restarting it in {delay:g} s. Its last lines:\n{child.tail()}',
+                  file=sys.stderr)
+        for name, when in list(self.due.items()):
+            if now >= when:
+                del self.due[name]
+                self.restarts[name] = self.restarts.get(name, 0) + 1
+                self.start(name, self.restarts[name])
+                self.events.append({'node': name, 'event': 'restarted',
+                                    'restart': self.restarts[name]})
+                print(f'bring-up: {name} restarted ({self.restarts[name]})', file=sys.stderr)
+        return None
+
+    def all(self):
+        """Every child process ever started."""
+        return self.dead + list(self.children.values())
 
 
 def run(args):
@@ -282,25 +384,30 @@ def run(args):
     stamp = datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')
     run_dir = Path(args.output).resolve() / stamp
     mission, tasks, overrides = plan(args, prefix, run_dir)
-    (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
-    (run_dir / 'params').mkdir(exist_ok=True)
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id())
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
-    names = [n for n in NODES if not (args.no_optimizer and n == 'optimizer')]
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the domain check's own node
+    clash = domain_clash(env['ROS_DOMAIN_ID'], args.namespace)
+    if clash:
+        raise BringupError(f'ROS domain {env["ROS_DOMAIN_ID"]} is in use ({", ".join(clash)} '
+                           'running): refusing to start a second mission on it (set '
+                           'AUV_RECONFIG_DOMAIN_ID to a free domain)')
+    (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+    (run_dir / 'params').mkdir(exist_ok=True)
     record = not args.no_record and executable(prefix, RECORDER).is_file()
-    bag_dir = run_dir / 'bag'
-    if record:
-        overrides[RECORDER] = {'output': str(bag_dir),
-                               'mission_file': overrides['supervisor']['mission_file'],
-                               'vehicle_file': overrides['allocator']['vehicle_file']}
-        names.insert(0, RECORDER)
+    order = [n.name for n in suite.SUITE
+             if not ((n.name == names.OPTIMIZER and args.no_optimizer)
+                     or (n.name == RECORDER and not record))]
+    if not record:
+        overrides[names.SUPERVISOR]['wait_for_recorder'] = False
     print(f'mission {mission.name}: {len(tasks)} tasks at {1.0 / tasks[0].dt:g} Hz, '
-          f'real-time factor {args.real_time_factor:g}, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, '
-          f'run folder {run_dir}' + ('' if record else ' (not recorded)'))
-    children = []
+          f'real-time factor {args.real_time_factor:g}, namespace /{args.namespace.strip("/")}, '
+          f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, run folder {run_dir}'
+          + ('' if record else ' (not recorded)'))
+    nodes = Suite(prefix, overrides, env, run_dir, args.namespace, echo=not args.quiet)
     interrupted = []
 
     def on_signal(signum, _frame):
@@ -310,20 +417,15 @@ def run(args):
     status = 1
     t0 = time.monotonic()
     try:
-        for name in names:
-            argv = node_command(prefix, name, overrides.get(name, {}),
-                                run_dir / 'params' / f'{name}.yaml')
-            child = Child(name, argv, env, run_dir / 'logs' / f'{name}.log',
-                          echo=(name == 'supervisor' and not args.quiet),
-                          ready_marker=READY_MARKERS.get(name))
-            children.append(child)
+        for name in order:
+            child = nodes.start(name)
             # The optimizer first, and the loop only once it serves: its first start
             # after a build compiles the rollout (a minute on two cores), which would
             # otherwise leave the vehicle holding station, and the loop short of CPU.
             if not _wait_ready(child, args.optimizer_wait, interrupted):
                 print(f'bring-up: {name} not ready after {args.optimizer_wait:g} s; going on '
                       'without waiting', file=sys.stderr)
-        supervisor = children[-1]
+        supervisor = nodes.children[names.SUPERVISOR]
         while True:
             if interrupted:
                 print(f'bring-up: {signal.Signals(interrupted[0]).name}; stopping every node')
@@ -336,11 +438,10 @@ def run(args):
                     print(f'bring-up: supervisor exited with status {code}:\n'
                           f'{supervisor.tail()}', file=sys.stderr)
                 break
-            dead = [c for c in children[:-1] if c.poll() is not None]
-            if dead:
-                c = dead[0]
-                print(f'bring-up: {c.name} died (status {c.poll()}); stopping every node. '
-                      f'Its last lines:\n{c.tail()}', file=sys.stderr)
+            dead = nodes.watch(time.monotonic())
+            if dead is not None:
+                print(f'bring-up: {dead.name} died (status {dead.poll()}); stopping every '
+                      f'node. Its last lines:\n{dead.tail()}', file=sys.stderr)
                 status = 1
                 break
             if args.timeout and time.monotonic() - t0 > args.timeout:
@@ -350,25 +451,63 @@ def run(args):
                 break
             time.sleep(0.1)
     finally:
-        stop_all(children)
+        stop_all(nodes.all())
         for s, h in old.items():
             signal.signal(s, h)
     wall = time.monotonic() - t0
-    summary = summarise(mission, tasks, run_dir, wall)
+    bags = repair_bags(run_dir) if record else []
+    summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags)
     if summary is not None:
         print(format_table(summary))
-    if record and bag_dir.exists():
+    if bags:
         try:
             from auv_reconfig.app import report
 
-            report.main([str(bag_dir), '--output', str(run_dir)])
+            report.main([str(bags[0]), '--output', str(run_dir)])
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
             print(f'bring-up: report failed: {exc}', file=sys.stderr)
     return status
 
 
+def repair_bags(run_dir):
+    """The run's bag directories, each repaired when its recorder was killed."""
+    from auv_reconfig.recording import BagError, BagReader, repair
+
+    out = []
+    for bag in sorted(run_dir.glob('bag*'), key=lambda p: (len(p.name), p.name)):
+        try:
+            if BagReader(bag).recovered:
+                fixed = repair(bag)
+                print(f'bring-up: {bag.name} was cut short (recorder killed): repaired, '
+                      f'{fixed["messages"]} messages kept')
+        except BagError as exc:
+            print(f'bring-up: {bag.name}: {exc}', file=sys.stderr)
+            continue
+        out.append(bag)
+    return out
+
+
 # -- the table -------------------------------------------------------------------------
-def summarise(mission, tasks, run_dir, wall):
+def message_counts(run_dir, bags):
+    """Per topic: messages the nodes published and messages in the run's bag(s)."""
+    from auv_reconfig.recording import BagReader
+
+    published = {}
+    for path in sorted((run_dir / 'counts').glob('*.json')):
+        try:
+            for topic, n in json.loads(path.read_text()).items():
+                published[topic] = published.get(topic, 0) + int(n)
+        except (OSError, ValueError):
+            continue
+    recorded = {}
+    for bag in bags:
+        for topic, info in BagReader(bag).topics.items():
+            recorded[topic] = recorded.get(topic, 0) + info.count
+    return {t: {'published': published.get(t, 0), 'recorded': recorded.get(t, 0)}
+            for t in sorted(set(published) | set(recorded))}
+
+
+def summarise(mission, tasks, run_dir, wall, events=(), bags=()):
     """Per-task figures of the run with the in-process comparisons; writes summary.json."""
     import numpy as np
 
@@ -389,19 +528,25 @@ def summarise(mission, tasks, run_dir, wall):
     rows = []
     for rec, task in zip(results['tasks'], tasks, strict=False):
         row = dict(rec)
-        if rec.get('x0') and rec.get('config'):
+        if rec.get('x0') and rec.get('config') and not rec.get('faults'):
             cfg = config_from_dict(rec['config'])
-            same = Rollout(vehicle, task).run([cfg], x0=np.array(rec['x0']))
+            w0 = np.array(rec['w0']) if rec.get('w0') else None
+            same = Rollout(vehicle, task).run([cfg], x0=np.array(rec['x0']), w0=w0)
             row['inprocess_rms'] = float(same.rms[0])
             row['inprocess_energy'] = float(same.energy[0])
         fixed = Rollout(vehicle, task).run([base])
         row['fixed_rms'] = float(fixed.rms[0])
         row['fixed_energy'] = float(fixed.energy[0])
         rows.append(row)
+    counts = message_counts(run_dir, bags) if bags else {}
     summary = {'mission': mission.name, 'control_rate_hz': results.get('control_rate_hz'),
-               'exit_code': results.get('exit_code'), 'wall_time': wall, 'loop': loop,
+               'exit_code': results.get('exit_code'), 'message': results.get('message'),
+               'wall_time': wall, 'loop': loop,
                'supervisor_period_ms': results.get('supervisor_period_ms'),
-               'baseline': base.name, 'tasks': rows}
+               'baseline': base.name, 'tasks': rows,
+               'reconfigurations': results.get('reconfigurations', []),
+               'faults': results.get('faults', []), 'node_events': list(events),
+               'messages': counts}
     (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2))
     return summary
 
@@ -411,31 +556,41 @@ def _f(v, fmt):
 
 
 def format_table(summary):
-    """The per-task table and the loop figures as text."""
+    """The per-task table, the reconfigurations and the loop figures as text."""
     lines = [f"\nmission {summary['mission']} at {summary['control_rate_hz']:g} Hz: "
              f"distributed run vs in-process rollouts (fixed = {summary['baseline']})", '']
-    head = (f"{'task':<12} {'configuration (az / el deg)':<44} {'rms m':>7} {'energy J':>9} "
-            f"{'same cfg':>8} {'fixed rms':>9} {'fixed J':>9} {'reconf s':>8} {'ok':>3}")
+    head = (f"{'task':<12} {'configuration (az / el deg)':<40} {'rms m':>7} {'energy J':>9} "
+            f"{'same cfg':>8} {'fixed rms':>9} {'fixed J':>9} {'ok':>3}")
     lines += [head, '-' * len(head)]
     for r in summary['tasks']:
         c = r.get('config') or {}
         cfg = (f"{'/'.join(f'{v:.0f}' for v in c.get('azimuth_deg', []))} / "
                f"{'/'.join(f'{v:.0f}' for v in c.get('elevation_deg', []))}")
         lines.append(
-            f"{r['name']:<12} {cfg:<44} {_f(r.get('rms'), '7.4f')} "
+            f"{r['name']:<12} {cfg:<40} {_f(r.get('rms'), '7.4f')} "
             f"{_f(r.get('energy'), '9.1f')} {_f(r.get('inprocess_rms'), '8.4f')} "
             f"{_f(r.get('fixed_rms'), '9.4f')} {_f(r.get('fixed_energy'), '9.1f')} "
-            f"{_f(r.get('reconfiguration_wall'), '8.2f')} "
-            f"{'yes' if r.get('success') and r.get('completed') else 'no':>3}")
+            f"{'yes' if r.get('completed') else 'no':>3}")
     lines.append('')
     lines.append('rms/energy: this run; same cfg: in-process rollout of the chosen '
-                 'configuration from the same initial state; fixed: baseline in-process; '
-                 'reconf s: wall s from the optimizer request to the task start')
-    for r in summary['tasks']:
-        lines.append(f"  {r['name']}: optimizer answer {_f(r.get('latency'), '.2f')} s wall, "
-                     f"({_f(r.get('optimizer_sim'), '.2f')} s sim), servos and parameters "
-                     f"{_f(r.get('servo_sim'), '.2f')} s sim, task start after "
-                     f"{_f(r.get('reconfiguration_sim'), '.2f')} s sim; {r.get('message', '')}")
+                 'configuration from the same initial state (tasks without faults); fixed: '
+                 'baseline in-process')
+    lines.append('')
+    head = (f"{'task':<12} {'trigger':<12} {'ok':>3} {'answer s':>8} {'generations':>11} "
+            f"{'stopped by':>11} {'interruption s':>14}")
+    lines += ['reconfigurations (answer: wall s from request; interruption: sim s from the '
+              'task end or fault to flying the new configuration)', head, '-' * len(head)]
+    for e in summary.get('reconfigurations', []):
+        o = e.get('optimizer') or {}
+        lines.append(f"{e['task']:<12} {e['trigger']:<12} {'yes' if e['success'] else 'no':>3} "
+                     f"{_f(e.get('latency'), '8.2f')} {o.get('generations', '-'):>11} "
+                     f"{o.get('stopped_by', '-'):>11} {_f(e.get('interruption_sim'), '14.2f')}"
+                     + ('' if e['success'] else f"  ({e.get('message', '')})"))
+    for f in summary.get('faults', []):
+        lines.append(f"fault {f['event']} at t = {f['t']:.2f} s: {f['fault']}")
+    for ev in summary.get('node_events', []):
+        lines.append(f"node {ev['node']} {ev['event']}" + (f" (status {ev['status']})"
+                                                            if 'status' in ev else ''))
     loop = summary.get('loop')
     if loop:
         lines.append(
@@ -443,20 +598,23 @@ def format_table(summary):
             f"ms, p99 {loop['period']['p99_ms']:.2f} ms, latency mean "
             f"{loop['latency']['mean_ms']:.2f} ms p99 {loop['latency']['p99_ms']:.2f} ms, "
             f"missed steps {loop['missed_steps']}, real-time factor {loop['rtf']:.2f}")
-    lines.append(f"wall time {summary['wall_time']:.1f} s")
+    counts = summary.get('messages') or {}
+    if counts:
+        lost = {t: c for t, c in counts.items() if c['recorded'] < c['published']}
+        total = sum(c['published'] for c in counts.values())
+        lines.append(f"recorded {sum(c['recorded'] for c in counts.values())} of {total} "
+                     f"messages published on {len(counts)} topics"
+                     + ('' if not lost else '; short: ' + ', '.join(
+                         f"{t} {c['recorded']}/{c['published']}" for t, c in lost.items())))
+    lines.append(f"{summary.get('message') or ''}; wall time {summary['wall_time']:.1f} s")
     return '\n'.join(lines)
 
 
 def main(argv=None):
     """Entry point of ``auv-reconfig mission``; returns the exit status."""
-    args = parse_args(sys.argv[1:] if argv is None else list(argv))
     try:
+        args = parse_args(sys.argv[1:] if argv is None else list(argv))
         return run(args)
-    except BringupError as exc:
+    except (BringupError, UsageError) as exc:
         print(f'auv-reconfig mission: {exc}', file=sys.stderr)
         return 2
-
-
-if __name__ == '__main__':
-    sys.exit(main())
-

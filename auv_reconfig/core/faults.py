@@ -13,11 +13,14 @@ Detection (``FaultDetector``) compares what was commanded with what the
 thruster-state feedback reports, never the simulator's ground truth:
 
 * thrust: under the exact first-order lag the measured thrust obeys
-  T_{k+1} = e T_k + (1 − e) ε u_k (e = e^{−dt/τ_T}); ε is estimated by least
-  squares over the last ``window`` steps with a commanded thrust of at least
-  ``min_command``. A thruster is declared degraded when ε̂ < ``efficiency_threshold``
-  (dead when ε̂ < ``dead_threshold``). With steady commands a dead thruster is
-  declared within ``window`` control steps (tested);
+  T_{k+1} = e T_k + (1 − e) ε u_k (e = e^{−dt/τ_T}), so every step with a
+  commanded thrust of at least ``min_command`` gives one efficiency sample
+  r_k = (T_{k+1} − e T_k) / ((1 − e) u_k). A thruster is declared degraded when
+  the median of its last ``window`` samples falls below ``efficiency_threshold``
+  (dead below ``dead_threshold``), with the median of the samples below the
+  threshold as its efficiency; a later, lower estimate declares it again
+  (weak, then dead). The median needs half the window to have changed: a fault
+  under steady commands is declared within ``window`` control steps (tested);
 * angle: while a servo's target is more than ``angle_tolerance`` away, the
   angle must move by at least a tenth of what the rate-limited servo model
   predicts; ``stuck_steps`` steps in a row without that is a stuck servo,
@@ -253,11 +256,10 @@ class FaultDetector:
         self.e = math.exp(-self.dt / thrusters.time_constant)
         self.servo_gain = 1.0 - math.exp(-self.dt / thrusters.servo_time_constant)
         self.servo_limit = thrusters.max_rate * self.dt
-        self._num = np.zeros((self.window, n))
-        self._den = np.zeros((self.window, n))
+        self._ratio = np.full((self.window, n), np.nan)  # efficiency samples, NaN: none
         self._slot = 0
         self._still = np.zeros(n, dtype=int)
-        self.declared = np.zeros(n, dtype=bool)  # thrust faults declared
+        self.declared = np.ones(n)  # efficiency declared so far (1: healthy)
         self.declared_stuck = np.zeros(n, dtype=bool)
         self.estimate = np.ones(n)
         self.steps = 0
@@ -284,18 +286,26 @@ class FaultDetector:
             u = np.asarray(command, dtype=float)
             x = (1.0 - self.e) * u
             excited = np.abs(u) >= self.min_command
-            self._num[self._slot] = np.where(excited, (thrust - self.e * t_prev) * x, 0.0)
-            self._den[self._slot] = np.where(excited, x * x, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self._ratio[self._slot] = np.where(excited, (thrust - self.e * t_prev) / x,
+                                                   np.nan)
             self._slot = (self._slot + 1) % self.window
-            num, den = self._num.sum(axis=0), self._den.sum(axis=0)
-            enough = den >= 0.5 * self.window * ((1.0 - self.e) * self.min_command) ** 2
-            self.estimate = np.where(enough, num / np.maximum(den, 1e-300), self.estimate)
-            for i in np.flatnonzero(enough & ~self.declared
-                                    & (self.estimate < self.efficiency_threshold)):
-                self.declared[i] = True
-                eff = float(np.clip(self.estimate[i], 0.0, 1.0))
+            seen = np.sum(np.isfinite(self._ratio), axis=0)
+            enough = seen >= (self.window + 1) // 2
+            filled = np.where(enough[None, :], self._ratio, 1.0)  # all-NaN columns: no verdict
+            with np.errstate(all="ignore"):
+                median = np.nanmedian(filled, axis=0)
+            self.estimate = np.where(enough, median, self.estimate)
+            for i in np.flatnonzero(enough & (self.estimate < self.efficiency_threshold)):
+                low = self._ratio[:, i][self._ratio[:, i] < self.efficiency_threshold]
+                eff = float(np.clip(np.median(low), 0.0, 1.0))
+                if eff < self.dead_threshold:
+                    eff = 0.0
+                if eff > self.declared[i] - 0.15:
+                    continue  # nothing new: already declared at (about) this efficiency
+                self.declared[i] = eff
                 fault = (ThrusterFault(self.thrusters.names[i], "dead", efficiency=0.0)
-                         if eff < self.dead_threshold else
+                         if eff == 0.0 else
                          ThrusterFault(self.thrusters.names[i], "efficiency",
                                        efficiency=round(eff, 2)))
                 found.append((int(i), fault))

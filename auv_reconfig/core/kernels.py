@@ -431,7 +431,9 @@ def allocate(tau_d, Bm, Pm, H, wdof, u_min, u_max, n, u, g, state, idx, rhs, L, 
         for j in range(6):
             acc += Pm[i, j] * tau_d[j]
         u[i] = acc
-        if acc < u_min[i] or acc > u_max[i]:
+        # At a bound counts as saturated (the controller node reads saturation off the
+        # commands: a command at its bound).
+        if acc <= u_min[i] or acc >= u_max[i]:
             inside = False
     if inside:
         return False

@@ -3,18 +3,29 @@
 Tasks chain: a transit or station keeping without ``start`` begins where the
 previous task ends, and every task must begin within 0.5 m and 5° of the
 previous end (a jump in the reference would be scored as tracking error).
+
+A mission may schedule thruster faults (a test of the vehicle's fault
+handling; the supervisor injects them into the simulated plant)::
+
+    faults:
+      - {task: survey, time: 20.0, thruster: bow_vertical, kind: dead}
+      - {task: hub_hover, time: 5.0, thruster: stern_port, kind: efficiency, value: 0.4}
+      - {task: transit, time: 30.0, thruster: stern_vertical, kind: stuck_at,
+         azimuth_deg: 0.0, elevation_deg: 60.0}
 """
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .schema import Fields, load_yaml
+from .faults import ScheduledFault, parse_fault
+from .schema import ConfigError, Fields, load_yaml
 from .settings import OptimizerSettings
 from .tasks import check_continuity, load_task
 from .vehicle import load_vehicle
 
 _MISSION_FIELDS = {"name", "description", "vehicle", "control_rate_hz", "turbine", "optimizer",
-                   "tasks"}
+                   "tasks", "faults"}
+_FAULT_FIELDS = {"task", "time", "thruster", "kind", "value", "azimuth_deg", "elevation_deg"}
 _OPTIMIZER_FIELDS = {"population", "generations", "deadline", "seed"}
 
 
@@ -29,6 +40,7 @@ class Mission:
     source: str
     vehicle_path: str
     turbine: dict = field(default_factory=dict)
+    faults: tuple = ()  # ScheduledFault, in the order given
 
     def task(self, name):
         """The task called ``name``."""
@@ -70,6 +82,26 @@ def load_mission(path, vehicle_path=None):
     if len(set(names)) != len(names):
         raise f.error("tasks", "task names must be unique", names)
     turbine = f.raw("turbine", {})
+    faults = tuple(load_fault(ff, vehicle, tasks) for ff in f.items("faults", []))
     return Mission(name=f.str("name"), vehicle=vehicle, tasks=tuple(tasks), budget=budget,
                    source=str(path), vehicle_path=str(vehicle_path),
-                   turbine=turbine if isinstance(turbine, dict) else {})
+                   turbine=turbine if isinstance(turbine, dict) else {}, faults=faults)
+
+
+def load_fault(f, vehicle, tasks):
+    """One entry of a mission's ``faults`` list, checked against its vehicle and tasks."""
+    f.reject_unknown(_FAULT_FIELDS)
+    names = [t.name for t in tasks]
+    task = f.str("task", choices=names)
+    duration = tasks[names.index(task)].total_duration()
+    at = f.float("time", lo=0.0, hi=duration)
+    kind = f.str("kind")
+    try:
+        fault = parse_fault(vehicle.thrusters, f.str("thruster"), kind,
+                            value=f.float("value", lo=0.0, hi=1.0) if f.has("value") else None,
+                            azimuth_deg=f.float("azimuth_deg") if f.has("azimuth_deg") else None,
+                            elevation_deg=(f.float("elevation_deg") if f.has("elevation_deg")
+                                           else None), field=f.prefix)
+    except ValueError as exc:
+        raise ConfigError(f.source, "", str(exc)) from None
+    return ScheduledFault(task, at, fault)

@@ -57,7 +57,7 @@ from .configuration import PropulsionConfig
 from .packs import problem_arrays
 from .rollout import Rollout
 from .settings import ALGORITHMS, OptimizerSettings  # noqa: F401 - re-exported
-from .uncertainty import Ensemble
+from .uncertainty import Ensemble, corners
 
 RMS_SCALE = 0.1  # m
 POWER_SCALE = 100.0  # W
@@ -457,23 +457,33 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     z_lhs = LHS().do(_problem(dim, space), settings.population - len(z_seed),
                      random_state=rng).get("X") if settings.population > len(z_seed) else None
     z0 = z_seed if z_lhs is None else np.vstack([z_seed, z_lhs])
-    operators = dict(sampling=Population.new("X", z0), crossover=SBX(prob=0.9, eta=15),
-                     mutation=PM(eta=20), eliminate_duplicates=True)
-    if settings.algorithm == "nsga2":
-        algorithm = NSGA2(pop_size=settings.population, **operators)
-    else:
-        algorithm = GA(pop_size=settings.population, **operators)
     problem = _problem(dim, space, n_obj=2 if settings.algorithm == "nsga2" else 1)
-    algorithm.setup(problem, seed=settings.seed, termination=("n_gen", settings.generations))
+    algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+    # Scenario augmentation: halfway, the worst corners of the block for the best so far
+    # join the ensemble and the search goes on from its population on the wider set.
+    augment_at = settings.generations // 2 if (validating(settings, vehicle)
+                                              and settings.adversarial > 0) else -1
 
     archive_z, archive_f = [], []
     history = []
     stopped_by = "generations"
     best_so_far = None
+    best_z = None
     gen_times = []
     generation = 0
     ise_limit = np.inf
     while generation < settings.generations:
+        if generation == augment_at and best_z is not None:
+            worst = _worst_corners(scorer, space.full(best_z[None]), vehicle,
+                                   settings.adversarial)
+            scorer.ensemble = Ensemble.of((*scorer.ensemble.members, *worst),
+                                          scorer.ensemble.noise)
+            # The objective changed: earlier scores are on the smaller set; start again
+            # from the current population, and judge the answer on this phase alone.
+            algorithm = _algorithm(settings, problem, algorithm.pop.get("X"),
+                                   settings.seed + 1, settings.generations - generation)
+            archive_z, archive_f = [], []
+            best_so_far, best_z, ise_limit = None, None, np.inf
         tg = time.perf_counter()
         pop = algorithm.ask()
         z = pop.get("X")
@@ -496,6 +506,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         archive_f.append(np.c_[f_track, f_energy, total, rms, r.grid(r.energy).mean(axis=1)])
         i = int(np.argmin(total))
         if best_so_far is None or total[i] < best_so_far.objective:
+            best_z = z[i].copy()
             g = r.grid
             best_so_far = Fitness(ise=float(g(r.ise)[i].mean()), rms=float(rms[i]),
                                   energy=float(g(r.energy)[i].mean()),
@@ -528,16 +539,30 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         front = NonDominatedSorting().do(all_f[:, :2], only_non_dominated_front=True)
         order = np.argsort(all_f[front, 0])
         pareto, pareto_re = all_f[front][order, :2], all_f[front][order, 3:5]
-        # The weighted choice over everything evaluated lies on that front by construction.
-        rows.append(space.full(all_z[int(np.argmin(all_f[:, 2]))][None])[0])
+        # The weighted choice over everything evaluated lies on that front by construction;
+        # with validation the elite goes on to the wider set of plants.
+        k = settings.elite if validating(settings, vehicle) else 1
+        rows += list(space.full(_elite(all_z, all_f[:, 2], k)))
     else:
         pareto, pareto_re = np.zeros((0, 2)), np.zeros((0, 2))
     rows = np.vstack(rows)
+    judge = scorer.ensemble
+    if validating(settings, vehicle) and len(rows) > 2:
+        judge = Ensemble.of((*scorer.ensemble.members,
+                             *corners(vehicle.uncertainty, vehicle.thrusters.n)),
+                            scorer.ensemble.noise)
+        score = np.array([e.objective for e in scorer.ensemble_fitness(rows, judge)])
+        keep = [0, 1 + int(np.argmin(score[1:]))]
+        rows = rows[keep]
     ens = scorer.ensemble_fitness(rows)
     nom = scorer.fitness(rows)
     current_ens, current_fit = ens[0], nom[0]
     best_x, best_ens, best_fit = start.copy(), current_ens, current_fit
-    if len(rows) > 1 and ens[1].objective < current_ens.objective:
+    better = ens[1].objective < current_ens.objective if len(rows) > 1 else False
+    if judge is not scorer.ensemble and len(rows) > 1:
+        wide = scorer.ensemble_fitness(rows, judge)
+        better = wide[1].objective < wide[0].objective
+    if better:
         best_x, best_ens, best_fit = rows[1], ens[1], nom[1]
     # Otherwise the answer is what is flying now: never worse than that.
     best = PropulsionConfig.from_vector(best_x, n, name=f"optimised_{task.name}")
@@ -551,6 +576,45 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         cache.put(run_key, problem_key, best_x, best_fit, generation, scorer.evaluations,
                   best_ens)
     return result
+
+
+def _algorithm(settings, problem, z0, seed, generations):
+    """A pymoo GA (or NSGA-II) set up on ``problem`` from the genes ``z0``."""
+    operators = dict(sampling=Population.new("X", z0), crossover=SBX(prob=0.9, eta=15),
+                     mutation=PM(eta=20), eliminate_duplicates=True)
+    cls = NSGA2 if settings.algorithm == "nsga2" else GA
+    algorithm = cls(pop_size=settings.population, **operators)
+    algorithm.setup(problem, seed=seed, termination=("n_gen", generations))
+    return algorithm
+
+
+def _worst_corners(scorer, x, vehicle, k):
+    """The ``k`` corners of the uncertainty block on which genome ``x`` scores worst."""
+    cs = corners(vehicle.uncertainty, vehicle.thrusters.n)
+    r = scorer.rollout.run(x, x0=scorer.x0, ensemble=Ensemble.of(cs), health=scorer.health)
+    _, _, total, _, _ = lane_objectives(r, scorer.rollout.steps, scorer.settings)
+    scorer.evaluations += 1
+    return [cs[i] for i in np.argsort(-total, kind="stable")[:k]]
+
+
+def validating(settings, vehicle):
+    """True when the answer is checked on the uncertainty block's corners too."""
+    return (settings.validate == "corners" and settings.ensemble > 1
+            and vehicle.uncertainty.any)
+
+
+def _elite(z, score, k):
+    """The ``k`` best distinct rows of ``z`` by ``score`` (lowest first)."""
+    out, seen = [], set()
+    for i in np.argsort(score, kind="stable"):
+        key = z[i].tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(z[i])
+        if len(out) == k:
+            break
+    return np.array(out)
 
 
 def _problem(dim, space, n_obj=1):

@@ -393,7 +393,7 @@ class NodeChain:
         self.w = np.zeros(6) if w0 is None else np.array(w0, dtype=float)
         self.metrics = TaskMetrics(vehicle, task.dt)
         self.detections = []  # (step, index, fault)
-        self._last_command = None
+        self.last_command = None  # the thrust command of the last step, N
         self.k = 0
 
     def apply(self, config):
@@ -411,7 +411,7 @@ class NodeChain:
         """One control step on the reference of this step; returns (error, saturated)."""
         p, cfg = self.plant, self.config
         if self.detector is not None:
-            for i, fault in self.detector.update(self._last_command, p.thrust, p.azimuth,
+            for i, fault in self.detector.update(self.last_command, p.thrust, p.azimuth,
                                                  p.elevation, p.azimuth_target,
                                                  p.elevation_target):
                 self.detections.append((self.k, i, fault))
@@ -429,7 +429,7 @@ class NodeChain:
                          result.saturated)
         self.w = self.law.integrate(self.w, e, cfg.ki, self.task.dt, result.saturated)
         p.step(result.thrust)
-        self._last_command = result.thrust
+        self.last_command = result.thrust
         self.k += 1
         return e, result.saturated
 

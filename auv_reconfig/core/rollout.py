@@ -62,11 +62,12 @@ def genome_matrix(configs, n):
 
 
 def initial_state(task, r_p):
-    """State (η, ν) that puts the tracking point ``r_p`` on the task reference at t = 0.
+    """State (η, ν) that puts the tracking point ``r_p`` on the task reference where it starts.
 
-    ``r_p`` may be (3,) or (P, 3); the result is (12,) or (P, 12).
+    That is t = ``task.start_time`` (0 for a whole task). ``r_p`` may be (3,) or
+    (P, 3); the result is (12,) or (P, 12).
     """
-    pos, vel, _ = task.reference(np.zeros(1))
+    pos, vel, _ = task.reference(np.array([task.start_time]))
     r_p = np.asarray(r_p, dtype=float)
     single = r_p.ndim == 1
     r_p = np.atleast_2d(r_p)

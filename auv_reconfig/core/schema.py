@@ -20,7 +20,8 @@ class ConfigError(ValueError):
         self.value = value
         where = f"{self.source}: " if self.source else ""
         got = f", got {value!r}" if has_value else ""
-        super().__init__(f"{where}{field}: {message}{got}")
+        head = f"{field}: " if field else ""
+        super().__init__(f"{where}{head}{message}{got}")
 
 
 _MISSING = object()

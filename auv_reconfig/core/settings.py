@@ -11,7 +11,8 @@ import numpy as np
 
 ALGORITHMS = ("ga", "nsga2")
 AGGREGATES = ("mean_worst", "cvar")
-SAMPLING = ("uniform", "corners")
+SAMPLING = ("lhs", "uniform", "corners", "mixed")
+VALIDATION = ("corners", "none")
 
 # field: (type, lowest, highest)
 BUDGET_LIMITS = {
@@ -47,6 +48,12 @@ class OptimizerSettings:
     "mean_worst" a candidate's objective is J = mean_k J_k + β·max_k J_k; with
     "cvar" it is the mean of its worst ⌈β K⌉ members (β the tail fraction, 0 < β ≤ 1).
     ``sampling`` is how the K plants are drawn (``uncertainty.SAMPLING``).
+    ``validate`` "corners": with K > 1 the ``elite`` best distinct candidates
+    the search found are scored again on its K plants plus every corner of the
+    uncertainty block, and the answer is the best of them on that wider set
+    (the search samples the block; the answer must hold on all of it).
+    ``adversarial``: halfway through the generations, this many corners on
+    which the best candidate does worst join the ensemble (0: none).
     Raises ValueError naming the field on a bad value.
     """
 
@@ -60,7 +67,10 @@ class OptimizerSettings:
     ensemble: int = 1
     beta: float = 1.0
     aggregate: str = "mean_worst"
-    sampling: str = "uniform"
+    sampling: str = "lhs"
+    validate: str = "corners"
+    elite: int = 16
+    adversarial: int = 4
 
     def __post_init__(self):
         for name in BUDGET_LIMITS:
@@ -79,6 +89,14 @@ class OptimizerSettings:
         if self.sampling not in SAMPLING:
             raise ValueError(f"sampling: must be one of {', '.join(SAMPLING)}, got "
                              f"{self.sampling!r}")
+        if self.validate not in VALIDATION:
+            raise ValueError(f"validate: must be one of {', '.join(VALIDATION)}, got "
+                             f"{self.validate!r}")
+        for name, hi in (("elite", 1000), ("adversarial", 64)):
+            v = getattr(self, name)
+            lo = 1 if name == "elite" else 0
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ValueError(f"{name}: must be an integer in [{lo}, {hi}], got {v!r}")
         for name in ("w_track", "w_energy"):
             v = getattr(self, name)
             if isinstance(v, bool) or not _num(v) or v < 0:

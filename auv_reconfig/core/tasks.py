@@ -55,6 +55,7 @@ class Task:
     speed: float = 0.0
     yaw: float = 0.0
     current: tuple = (0.0, 0.0, 0.0)
+    start_time: float = 0.0  # s into the task where this (rest of the) task begins
     source: str = field(default="", compare=False)
 
     # -- geometry ----------------------------------------------------------
@@ -82,12 +83,19 @@ class Task:
 
     @property
     def steps(self):
-        """Number of control steps of the task."""
-        return int(round(self.total_duration() / self.dt))
+        """Number of control steps of the task (from ``start_time`` on)."""
+        return int(round((self.total_duration() - self.start_time) / self.dt))
 
     def start_pose(self):
-        """Reference pose (x, y, z, φ, θ, ψ) at t = 0."""
-        return self.reference(np.zeros(1))[0][0]
+        """Reference pose (x, y, z, φ, θ, ψ) where the task (or its rest) begins."""
+        return self.reference(np.array([self.start_time]))[0][0]
+
+    def rest(self, t):
+        """The same task from ``t`` s into it on: what is left to fly (same reference)."""
+        if not 0.0 <= t < self.total_duration():
+            raise ValueError(f"start_time: must be in [0, {self.total_duration():.2f}) s for "
+                             f"task {self.name!r}, got {t}")
+        return replace(self, start_time=float(t))
 
     def end_pose(self):
         """Reference pose at the end of the task."""
@@ -102,8 +110,8 @@ class Task:
 
     # -- reference ---------------------------------------------------------
     def times(self):
-        """Control instants t_k = k dt, k = 0..steps-1, s."""
-        return np.arange(self.steps) * self.dt
+        """Control instants t_k = t_0 + k dt, k = 0..steps-1, s (t_0 = ``start_time``)."""
+        return self.start_time + np.arange(self.steps) * self.dt
 
     def reference(self, t=None):
         """Pose reference and derivatives at times ``t`` (default: every control step).
@@ -187,7 +195,9 @@ def _profile(t, length, speed, ramp):
 _TASK_FIELDS = {
     "name", "kind", "dt", "duration", "start", "goal", "center", "radius", "turns",
     "depth_change", "start_angle_deg", "speed", "yaw_deg", "current", "description",
+    "start_time",
 }
+MAX_TASK_STEPS = 1_000_000  # control steps of one task: 5.6 h at 50 Hz
 
 
 def load_task(f: Fields, default_dt=0.05, start=None):
@@ -223,8 +233,15 @@ def load_task(f: Fields, default_dt=0.05, start=None):
     if 0 < task.duration < task.motion_time() - 1e-9:
         raise f.error("duration", f"is shorter than the {task.motion_time():.1f} s the path "
                       "takes at this speed", task.duration)
+    if f.has("start_time"):
+        t0 = f.float("start_time", lo=0.0, hi=task.total_duration())
+        task = replace(task, start_time=t0)
     if task.steps < 2:
         raise f.error("duration", "gives fewer than two control steps", task.total_duration())
+    if task.steps > MAX_TASK_STEPS:
+        raise f.error("duration", f"gives {task.steps} control steps at dt {task.dt:g} s "
+                      f"(a path of {task._path_length():.4g} m at {task.speed:g} m/s); a task "
+                      f"may have at most {MAX_TASK_STEPS}", task.total_duration())
     return task
 
 

@@ -176,19 +176,29 @@ class Perturbation:
                 "noise_seed": self.noise_seed}
 
 
-def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True):
+def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True, unit=None):
     """One Perturbation inside ``uncertainty``; ``rng`` a numpy Generator.
 
     ``uniform``: every factor uniform in its range, independently per DOF and
     thruster; ``corners``: each group at one end of its range (one sign per group),
-    each current-error component at ±its bound.
+    each current-error component at ±its bound. ``unit`` (dimension ``UNIT_DIM``),
+    when given, supplies the uniform numbers in [−1, 1] instead of ``rng`` (a
+    Latin-hypercube row).
     """
     u = uncertainty
+    cursor = [0]
+
+    def uniform(size):
+        if unit is None:
+            return rng.uniform(-1.0, 1.0, size)
+        out = np.asarray(unit[cursor[0]:cursor[0] + size], dtype=float)
+        cursor[0] += size
+        return out
 
     def factor(r, size):
         if sampling == "corners":
             return np.full(size, 1.0 + r * rng.choice((-1.0, 1.0)))
-        return 1.0 + r * rng.uniform(-1.0, 1.0, size)
+        return 1.0 + r * uniform(size)
 
     am = factor(u.added_mass, 6)
     dl = factor(u.linear_damping, 6)
@@ -199,9 +209,14 @@ def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True):
     if sampling == "corners":
         err = bound * rng.choice((-1.0, 1.0), 3)
     else:
-        err = bound * rng.uniform(-1.0, 1.0, 3)
+        err = bound * uniform(3)
     seed = int(rng.integers(0, 2**31 - 1)) if noise and u.sensor_noise.any else -1
     return Perturbation(am, dl, dq, mass, thrust, err, seed)
+
+
+def unit_dim(n_thrusters):
+    """How many uniform numbers one draw takes: 6 + 6 + 6 + 1 + N + 3."""
+    return 22 + n_thrusters
 
 
 def corners(uncertainty, n_thrusters):
@@ -240,7 +255,7 @@ class Ensemble:
         return cls((Perturbation.nominal(n_thrusters),))
 
     @classmethod
-    def draw(cls, vehicle, size, seed, sampling="uniform"):
+    def draw(cls, vehicle, size, seed, sampling="lhs"):
         """``size`` members drawn from ``vehicle.uncertainty`` with ``seed``; size 1: nominal.
 
         The draws come from their own stream of ``seed`` (not the GA's), so the
@@ -252,7 +267,19 @@ class Ensemble:
         if size <= 1:
             return cls.nominal(n)
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), _DRAW_STREAM]))
-        members = tuple(draw(vehicle.uncertainty, n, rng, sampling) for _ in range(size))
+        if sampling == "lhs":
+            # Latin hypercube: every factor's range cut in ``size`` strata, one member in
+            # each, so the K members span every factor from one end to the other.
+            dim = unit_dim(n)
+            strata = (rng.permuted(np.tile(np.arange(size), (dim, 1)), axis=1).T
+                      + rng.uniform(size=(size, dim))) / size
+            members = tuple(draw(vehicle.uncertainty, n, rng, "uniform",
+                                 unit=2.0 * strata[k] - 1.0) for k in range(size))
+        else:
+            # "mixed": even members at a random corner of the block, odd ones inside it.
+            kinds = [("corners" if k % 2 == 0 else "uniform") if sampling == "mixed"
+                     else sampling for k in range(size)]
+            members = tuple(draw(vehicle.uncertainty, n, rng, kind) for kind in kinds)
         return cls(members, vehicle.uncertainty.sensor_noise, int(seed), sampling)
 
     @classmethod
@@ -280,3 +307,88 @@ class Ensemble:
     def thrust_factors(self):
         """(K, N) thrust-coefficient factors of the members."""
         return np.array([p.thrust for p in self.members])
+
+
+def drawn_truth(vehicle, seed, noise_seed=-1):
+    """The truth plant ``seed`` draws from ``vehicle.uncertainty`` (uniform inside the block).
+
+    The simulator's ``perturbation_seed`` and ``auv-reconfig simulate --perturb
+    seed=N`` both come here, so the same seed is the same plant everywhere.
+    """
+    truth = draw(vehicle.uncertainty, vehicle.thrusters.n, np.random.default_rng(int(seed)),
+                 noise=False)
+    return dataclasses.replace(truth, noise_seed=int(noise_seed))
+
+
+_SPEC_KEYS = ("seed", "added_mass", "linear_damping", "quadratic_damping", "damping", "mass",
+              "thrust", "current_error", "noise")
+
+
+def parse_perturbation(text, vehicle):
+    """A truth plant from the command line's ``--perturb`` text; ValueError naming the key.
+
+    ``seed=3`` draws one from the vehicle's uncertainty block; otherwise
+    comma-separated factors, e.g. ``added_mass=1.2,damping=0.8,thrust=0.95,
+    current_error=0.1:-0.05:0`` (``damping`` sets linear and quadratic). ``noise``
+    or ``noise=<seed>`` adds the block's sensor noise.
+    """
+    values = {}
+    for item in str(text).split(","):
+        if not item.strip():
+            continue
+        key, eq, value = item.strip().partition("=")
+        if key not in _SPEC_KEYS:
+            raise ValueError(f"--perturb: unknown key {key!r} (keys: {', '.join(_SPEC_KEYS)})")
+        values[key] = value if eq else None
+    noise = -1
+    if "noise" in values:
+        noise = _spec_int("noise", values.pop("noise") or "0")
+    if "seed" in values:
+        if values.keys() - {"seed"}:
+            raise ValueError("--perturb: seed=N draws the whole truth; give it alone (plus noise)")
+        return drawn_truth(vehicle, _spec_int("seed", values["seed"]), noise)
+    kw = {}
+    for key, value in values.items():
+        if value is None:
+            raise ValueError(f"--perturb: {key} needs a value ({key}=...)")
+        if key == "current_error":
+            parts = value.split(":")
+            if len(parts) != 3:
+                raise ValueError(f"--perturb: current_error needs north:east:down m/s, got "
+                                 f"{value!r}")
+            kw[key] = [_spec_float(key, v) for v in parts]
+        elif key == "damping":
+            kw["linear_damping"] = kw["quadratic_damping"] = _spec_float(key, value)
+        else:
+            kw[key] = _spec_float(key, value)
+    return Perturbation.from_factors(vehicle.thrusters.n, noise_seed=noise, **kw)
+
+
+def _spec_float(key, value):
+    try:
+        v = float(value)
+    except ValueError:
+        raise ValueError(f"--perturb: {key} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"--perturb: {key} must be finite, got {value!r}")
+    return v
+
+
+def _spec_int(key, value):
+    try:
+        return int(value)
+    except ValueError:
+        raise ValueError(f"--perturb: {key} must be an integer, got {value!r}") from None
+
+
+def simulator_parameters(perturbation):
+    """The simulator node's parameters that make its truth ``perturbation``."""
+    return {"perturbation_seed": -1,
+            "truth_added_mass": [float(v) for v in perturbation.added_mass],
+            "truth_linear_damping": [float(v) for v in perturbation.linear_damping],
+            "truth_quadratic_damping": [float(v) for v in perturbation.quadratic_damping],
+            "truth_mass": float(perturbation.mass),
+            "truth_thrust": [float(v) for v in perturbation.thrust],
+            "current_error": [float(v) for v in perturbation.current_error],
+            "sensor_noise": perturbation.noise_seed >= 0,
+            "noise_seed": max(perturbation.noise_seed, 0)}

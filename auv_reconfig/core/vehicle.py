@@ -28,7 +28,7 @@ from .uncertainty import Uncertainty, load_uncertainty
 GRAVITY = 9.81  # m/s^2
 RHO_SEAWATER = 1026.0  # kg/m^3
 DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-DEFAULT_INTEGRAL_LIMIT = (0.2, 0.2, 0.2, 0.2, 0.2, 0.2)
+DEFAULT_INTEGRAL_LIMIT = (0.3, 0.3, 0.3, 1.0, 1.0, 1.0)
 
 
 @dataclass(frozen=True)

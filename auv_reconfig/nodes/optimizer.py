@@ -1,22 +1,34 @@
-"""Optimizer node: serves ``/optimizer/reconfigure`` with the GA of ``core.optimizer``.
+"""Optimizer node: serves ``~/reconfigure`` with the GA of ``core.optimizer``.
 
 The service callback runs in its own reentrant callback group on a
 ``MultiThreadedExecutor``, so while the GA works (compiled rollouts that release
-the GIL) the node keeps answering: parameter services, progress publication and
-further requests.
+the GIL) the node keeps answering: parameter services, progress publication,
+``~/cancel`` and further requests. The search runs at a lower OS priority
+(``nice``) than the control loop's processes, so it takes only the CPU the loop
+leaves.
+
+Requests: the task (or the rest of one: ``task.start_time``, ``start_state``),
+the configuration flying now, the budget and the robust settings — a 0 in
+population, generations, deadline, ensemble or beta means this node's
+parameter of that name (``deadline`` 0: ``max_deadline``; no search runs
+longer than ``max_deadline``) — and the known thruster health (a stuck or dead
+thruster's genes are held and every candidate is flown with that health). A
+request is validated before any work (task fields through the mission loader's
+rules, thruster count and angle bounds of ``current`` against this node's
+vehicle, the vehicle name, the budget through ``settings.BUDGET_LIMITS``); a
+bad one gets ``success = false`` and a message naming the field. An answer
+whose best configuration diverges or loses control on the nominal model is
+``success = false`` too, with the reason.
 
 Busy policy: one optimisation at a time. A request arriving while one runs is
-refused at once (``success = false``, ``message = 'busy: optimising <task> since
-<UTC time> (<s> s)'``) rather than queued: the only client, the supervisor, asks
-at task changes and must decide itself whether to wait, retry or go on with
-the current configuration; a queue would only hide that the answer is late.
-
-Requests are validated before any work (task fields, thruster count and angle
-bounds of ``current`` against this node's vehicle, the vehicle name, GA budget);
-a bad one gets ``success = false`` and a message naming the field. Progress
-(``/optimizer/progress``) is published after every generation.
+refused at once (``success = false``, ``message = 'busy: optimising <task>
+since <UTC time> (<s> s)'``) rather than queued: the client decides itself
+whether to wait, cancel (``~/cancel``, std_srvs/Trigger: the running search
+returns its best so far within one evaluation chunk) or go on. Progress
+(``~/progress``) is published after every generation.
 """
 
+import os
 import threading
 import time
 from datetime import UTC, datetime
@@ -24,44 +36,86 @@ from datetime import UTC, datetime
 import numba
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
-from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 from auv_reconfig.core import optimizer as core_optimizer
+from auv_reconfig.core.settings import (
+    AGGREGATES,
+    ALGORITHMS,
+    BUDGET_LIMITS,
+    SAMPLING,
+    VALIDATION,
+)
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig.ros import names
+from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import STATUS_QOS
-from auv_reconfig.ros.runner import run
-from auv_reconfig_interfaces.msg import OptimizerProgress, PropulsionConfig, TaskFitness
+from auv_reconfig.ros.runner import entry, run
+from auv_reconfig_interfaces.msg import (
+    EnsembleFitness,
+    OptimizerProgress,
+    PropulsionConfig,
+    TaskFitness,
+)
 from auv_reconfig_interfaces.srv import Reconfigure
+
+
+def _choice(name, choices):
+    return lambda v: None if v in choices else f'{name}: must be one of {", ".join(choices)}, ' \
+        f'got {v!r}'
+
+
+def _limits(name):
+    kind, lo, hi = BUDGET_LIMITS[name]
+    return {'lo': lo, 'hi': hi}
+
 
 PARAMS = [
     Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML the GA simulates',
           read_only=True),
-    Param('threads', 2, 'numba threads for the batched rollout (0: all cores); the lockstep '
-          'loop holds its real-time factor beside two GA threads on two cores', lo=0, hi=256),
-    Param('algorithm', 'ga', 'search algorithm: ga or nsga2',
-          check=lambda v: None if v in core_optimizer.ALGORITHMS else
-          f'algorithm: must be one of {", ".join(core_optimizer.ALGORITHMS)}, got {v!r}'),
+    Param('threads', 2, 'numba threads for the batched rollout (0: all cores); the search '
+          'runs at the lower priority set by nice, so the loop keeps its rate', lo=0, hi=256),
+    Param('nice', 10, 'OS priority increment of the search (0..19; higher = politer to the '
+          'control loop)', lo=0, hi=19, read_only=True),
+    Param('algorithm', 'ga', 'search algorithm: ga or nsga2', check=_choice('algorithm',
+                                                                            ALGORITHMS)),
     Param('w_track', 1.0, 'weight of the tracking objective', lo=0.0, hi=1e6),
     Param('w_energy', 0.5, 'weight of the energy objective', lo=0.0, hi=1e6),
+    Param('population', 64, 'GA population when a request says 0', **_limits('population')),
+    Param('generations', 40, 'GA generations when a request says 0',
+          **_limits('generations')),
+    Param('max_deadline', 30.0, 'wall s a search may take at most; a request with deadline '
+          '0 gets this', lo=0.1, hi=BUDGET_LIMITS['deadline'][2]),
+    Param('ensemble', 8, 'truth plants each candidate is flown on when a request says 0 '
+          '(1: the nominal model alone)', **_limits('ensemble')),
+    Param('beta', 1.0, 'weight of the worst member in J = mean + beta * worst when a request '
+          'says 0 (with aggregate cvar: the tail fraction)', lo=1e-6, hi=100.0),
+    Param('aggregate', 'mean_worst', 'robust aggregate: mean_worst or cvar',
+          check=_choice('aggregate', AGGREGATES)),
+    Param('sampling', 'lhs', 'how the truth plants are drawn: lhs (Latin hypercube over the '
+          'uncertainty block), uniform, corners or mixed', check=_choice('sampling', SAMPLING)),
+    Param('validate', 'corners', 'with an ensemble: check the best candidates on every corner '
+          'of the uncertainty block too and answer with the best of them (corners), or not '
+          '(none)', check=_choice('validate', VALIDATION)),
     Param('cache', True, 'reuse earlier results for the same vehicle, task and budget'),
 ]
+_SETTINGS = ('algorithm', 'w_track', 'w_energy', 'aggregate', 'sampling', 'validate')
 
 
-class OptimizerNode(Node):
+class OptimizerNode(SuiteNode):
     """The reconfiguration service (see module docstring)."""
 
     def __init__(self, **kwargs):
-        super().__init__('optimizer', **kwargs)
-        p = declare(self, PARAMS, on_change=self._on_change)
+        super().__init__(names.OPTIMIZER, **kwargs)
+        p = declare(self, PARAMS, on_change=self._on_change, check=self._check)
+        self.p = dict(p)
         self.vehicle = load_vehicle(resolve_path(p['vehicle_file'], 'vehicle_file'))
-        self.settings = dict(algorithm=p['algorithm'], w_track=float(p['w_track']),
-                             w_energy=float(p['w_energy']))
-        core_optimizer.OptimizerSettings(**self.settings)  # one-line error on bad weights
-        self.threads = int(p['threads'])
+        # Before the warm-up creates numba's worker threads, so that they inherit it; at
+        # least this politeness (a process is never made greedier, nor niced twice).
+        self.nice = os.nice(max(0, int(p['nice']) - os.nice(0)))
         self.cache = core_optimizer.ResultCache() if p['cache'] else None
         self._lock = threading.Lock()
         self._busy = None  # (task name, UTC start, monotonic start)
@@ -72,50 +126,74 @@ class OptimizerNode(Node):
         self.group = ReentrantCallbackGroup()
         srv = self.create_service(Reconfigure, names.private_topic(names.RECONFIGURE),
                                   self._on_request, callback_group=self.group)
-        self.get_logger().info(f'serving {srv.srv_name} for {self.vehicle.name} '
-                               f'({self.threads or numba.config.NUMBA_NUM_THREADS} threads)')
+        self.create_service(Trigger, names.private_topic(names.CANCEL), self._on_cancel,
+                            callback_group=self.group)
+        self.get_logger().info(
+            f'serving {self.resolve_service_name(srv.srv_name)} for {self.vehicle.name} '
+            f'({self._threads()} threads, '
+            f'nice {self.nice}; defaults: population {p["population"]}, generations '
+            f'{p["generations"]}, ensemble {p["ensemble"]}, beta {p["beta"]}, max deadline '
+            f'{p["max_deadline"]} s)')
+
+    def _threads(self):
+        n = int(self.p['threads']) or numba.config.NUMBA_NUM_THREADS
+        return min(n, numba.config.NUMBA_NUM_THREADS)
 
     def _warm_up(self):
         """Load the compiled rollout now, not at the first request."""
         base = self.vehicle.baseline_configuration
         task = Task(name='warm_up', kind='station_keeping', dt=0.05, duration=0.5,
                     start=(0.0, 0.0, 5.0), goal=(0.0, 0.0, 5.0), speed=0.3)
-        self._set_threads()
+        numba.set_num_threads(self._threads())
         core_optimizer.evaluate(self.vehicle, task, [base])
 
-    def _set_threads(self):
-        # numba's thread count is per calling thread: set it where the GA runs.
-        n = self.threads or numba.config.NUMBA_NUM_THREADS
-        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
-
-    def _on_change(self, new):
-        settings = dict(self.settings)
-        for key in ('algorithm', 'w_track', 'w_energy'):
-            if key in new:
-                settings[key] = new[key]
+    def _check(self, new):
+        merged = {k: new.get(k, self.p.get(k)) for k in _SETTINGS} if hasattr(self, 'p') \
+            else {k: new[k] for k in _SETTINGS}
         try:
-            core_optimizer.OptimizerSettings(**settings)
+            core_optimizer.OptimizerSettings(**merged)
         except ValueError as exc:
             return str(exc)
-        self.settings = settings
-        if 'threads' in new:
-            self.threads = int(new['threads'])
+        return None
+
+    def _on_change(self, new):
+        self.p.update(new)
         if 'cache' in new:
             self.cache = core_optimizer.ResultCache() if new['cache'] else None
-        return None
 
     # -- service -------------------------------------------------------------------
     def _validate(self, request):
-        """(task, current config, settings) of a request; ValueError naming the field."""
+        """(task, config, settings, health, x0) of a request; ValueError naming the field."""
         if request.vehicle and request.vehicle != self.vehicle.name:
             raise ValueError(f'vehicle: this optimizer simulates {self.vehicle.name!r}, got '
                              f'{request.vehicle!r}')
         task = cv.task_from_msg(request.task)
         current = cv.config_from_msg(request.current, self.vehicle)
+        health = cv.health_from_request(request, self.vehicle)
+        x0 = list(request.start_state)
+        if x0 and len(x0) != 12:
+            raise ValueError(f'start_state: needs 12 numbers (eta, nu) or none, got {len(x0)}')
+        p = self.p
+        deadline = float(request.deadline) or float(p['max_deadline'])
         settings = core_optimizer.OptimizerSettings(
-            population=int(request.population), generations=int(request.generations),
-            deadline=float(request.deadline), seed=int(request.seed), **self.settings)
-        return task, current, settings
+            population=int(request.population) or int(p['population']),
+            generations=int(request.generations) or int(p['generations']),
+            deadline=min(deadline, float(p['max_deadline'])), seed=int(request.seed),
+            ensemble=int(request.ensemble) or int(p['ensemble']),
+            beta=float(request.beta) or float(p['beta']),
+            **{k: p[k] for k in _SETTINGS})
+        return task, current, settings, health, (x0 or None)
+
+    def _on_cancel(self, request, response):
+        busy = self._busy
+        if busy is None:
+            response.success = False
+            response.message = 'nothing to cancel: no search is running'
+        else:
+            self._cancel.set()
+            response.success = True
+            response.message = f'cancelling the search for {busy[0]} (it answers with its best)'
+        return response
 
     def _on_request(self, request, response):
         if not self._lock.acquire(blocking=False):
@@ -128,6 +206,7 @@ class OptimizerNode(Node):
                                    f'{response.message}')
             return response
         try:
+            self._cancel.clear()
             self._busy = (request.task.name,
                           datetime.now(UTC).strftime('%H:%M:%S.%f')[:-3] + 'Z',
                           time.monotonic())
@@ -139,16 +218,19 @@ class OptimizerNode(Node):
     def _optimise(self, request, response):
         t0 = time.monotonic()
         try:
-            task, current, settings = self._validate(request)
+            task, current, settings, health, x0 = self._validate(request)
         except ValueError as exc:
             response.success = False
             response.message = f'invalid request: {exc}'
             self.get_logger().error(response.message)
             return response
-        self.get_logger().info(f'optimising {task.name} ({task.kind}, {task.steps} steps): '
-                               f'population {settings.population}, generations '
-                               f'{settings.generations}, deadline {settings.deadline} s, '
-                               f'seed {settings.seed}')
+        faults = '' if not health.any_fault else \
+            f', health {health.to_dict(self.vehicle.thrusters.names)}'
+        self.get_logger().info(
+            f'optimising {task.name} ({task.kind}, {task.steps} steps from t = '
+            f'{task.start_time:g} s): population {settings.population}, generations '
+            f'{settings.generations}, ensemble {settings.ensemble}, beta {settings.beta}, '
+            f'deadline {settings.deadline} s, seed {settings.seed}{faults}')
 
         def progress(generation, generations, evaluations, best):
             msg = OptimizerProgress()
@@ -164,44 +246,61 @@ class OptimizerNode(Node):
             msg.elapsed = time.monotonic() - t0
             self.pub.publish(msg)
 
-        self._set_threads()
-        kwargs = {'cache': self.cache} if self.cache is not None else {}
+        numba.set_num_threads(self._threads())  # per calling thread: set where the GA runs
         try:
             result = core_optimizer.optimize(self.vehicle, task, current, settings,
-                                             progress=progress, cancel=self._cancel, **kwargs)
+                                             progress=progress, cancel=self._cancel,
+                                             cache=self.cache, health=health, x0=x0)
         except ValueError as exc:
             response.success = False
             response.message = f'optimisation failed: {exc}'
             self.get_logger().error(response.message)
             return response
         best = result.best.renamed(f'{task.name}_optimised')
-        response.success = True
+        fb, fc = result.best_fitness, result.current_fitness
         response.chosen = cv.config_to_msg(best, PropulsionConfig)
-        response.chosen_fitness = cv.fitness_to_msg(result.best_fitness, TaskFitness)
-        response.current_fitness = cv.fitness_to_msg(result.current_fitness, TaskFitness)
+        response.chosen_fitness = cv.fitness_to_msg(fb, TaskFitness)
+        response.current_fitness = cv.fitness_to_msg(fc, TaskFitness)
+        response.chosen_ensemble = cv.ensemble_to_msg(result.best_ensemble, EnsembleFitness)
+        response.current_ensemble = cv.ensemble_to_msg(result.current_ensemble,
+                                                       EnsembleFitness)
         response.generations_done = int(result.generations_done)
+        response.stopped_by = result.stopped_by
         response.evaluations = int(result.evaluations)
         response.wall_time = float(result.wall_time)
         response.cached = bool(result.cached)
-        old, new = result.current_fitness.objective, result.best_fitness.objective
-        response.message = (f'{task.name}: objective {old:.4g} -> {new:.4g}, rms '
-                            f'{result.current_fitness.rms:.4f} -> {result.best_fitness.rms:.4f} '
-                            f'm, in {result.generations_done} generations '
-                            f'({result.evaluations} evaluations, {result.wall_time:.2f} s'
-                            f'{", cached" if result.cached else ""})')
+        old, new = result.current_ensemble.objective, result.best_ensemble.objective
+        summary = (f'{task.name}: objective {old:.4g} -> {new:.4g}, rms '
+                   f'{fc.rms:.4f} -> {fb.rms:.4f} m nominal, worst '
+                   f'{result.best_ensemble.worst_rms:.4f} m over {settings.ensemble} plants, in '
+                   f'{result.generations_done} generations ({result.evaluations} evaluations, '
+                   f'{result.wall_time:.2f} s, stopped by {result.stopped_by}'
+                   f'{", cached" if result.cached else ""})')
+        if fb.diverged:
+            response.success = False
+            response.message = ('no usable configuration: the best found diverges on the '
+                                f'nominal model; {summary}')
+            self.get_logger().error(response.message)
+            return response
+        response.success = True
+        response.message = summary + ('; warning: it still loses control on the nominal model'
+                                      if fb.lost else '')
         self.get_logger().info(response.message)
         return response
 
     def close(self):
-        """Stop a running optimisation (it returns its best so far)."""
+        """Stop a running optimisation (it returns its best so far), then close."""
         self._cancel.set()
+        super().close()
 
 
 def main(args=None):
     """Run the optimizer node on a multi-threaded executor."""
     return run(OptimizerNode, args, executor_factory=lambda: MultiThreadedExecutor(
-        num_threads=4), name='optimizer')
+        num_threads=4), name=names.OPTIMIZER)
 
+
+console = entry(main)
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    console()

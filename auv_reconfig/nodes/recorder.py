@@ -21,26 +21,24 @@ file is readable up to the last completed chunk (at most ``chunk_size`` bytes or
 times (ns since the UNIX epoch), so replay reproduces the recorded timing.
 """
 
-import signal
-import sys
-import threading
 import time
 from collections import deque
 from datetime import UTC, datetime
 from pathlib import Path
 
-import rclpy
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from auv_reconfig.recording import BagError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
 from auv_reconfig.ros import names
+from auv_reconfig.ros.node import SuiteNode
+from auv_reconfig.ros.qos import LATCHED_QOS
+from auv_reconfig.ros.runner import entry, run
+from auv_reconfig_interfaces.msg import RecorderStatus
 
 # The suite's topics and types, from the one list of names (relative: resolved in the
 # recorder's namespace, so a recorder beside a vehicle's suite records that vehicle).
@@ -92,11 +90,13 @@ def adapted_qos(offered, depth):
                       durability=durability)
 
 
-class Recorder(Node):
+class Recorder(SuiteNode):
     """Records topics into one bag directory until shut down."""
 
     def __init__(self, **kwargs):
-        super().__init__('recorder', **kwargs)
+        # Wall time, like rosbag2's recorder: log times are receive times, and its timers
+        # must run whether or not anything publishes /clock.
+        super().__init__(names.RECORDER, sim_time=False, **kwargs)
         d = ParameterDescriptor
         self.declare_parameter('output', '', d(description='bag directory to create; '
                                                  "'' = runs/<UTC timestamp>/bag"))
@@ -123,8 +123,8 @@ class Recorder(Node):
             raise ValueError(f'queue_depth must be >= 1, got {self._depth}')
         self._record_all = bool(p('record_all').value)
         self._wanted = {}
-        for entry in p('topics').value or []:
-            name, type_name = parse_topic_entry(entry)
+        for item in p('topics').value or []:
+            name, type_name = parse_topic_entry(item)
             self._wanted[self.resolve_topic_name(name)] = type_name
         output = str(p('output').value) or default_output()
         mission = str(p('mission_file').value)
@@ -153,6 +153,9 @@ class Recorder(Node):
             if type_name is not None:
                 self._subscribe(name, type_name, [])
         period = float(p('discovery_period').value)
+        self._status = None  # the last RecorderStatus contents published
+        self.pub_status = self.create_publisher(RecorderStatus, names.RECORDER_STATUS,
+                                                LATCHED_QOS)
         self.create_timer(period, self._discover)
         self.create_timer(min(0.25, float(p('flush_interval').value) / 2), self.bag.poll)
         self.get_logger().info(f'recording {len(self._wanted)} topics'
@@ -199,6 +202,29 @@ class Recorder(Node):
                 continue
             if name not in self._subs or offered:
                 self._subscribe(name, type_name, offered)
+        self._publish_status()
+
+    def _publish_status(self):
+        """Publish RecorderStatus when what is matched (or ready) changed."""
+        rows = []
+        for name in sorted(self._subs):
+            sub = self._subs[name][0]
+            graph = self.count_publishers(name)
+            matched = sub.get_publisher_count() if sub is not None else 0
+            rows.append((name, graph, matched))
+        ready = all(m >= g for _, g, m in rows)
+        key = (tuple(rows), ready)
+        if key == self._status:
+            return
+        self._status = key
+        counts = self.bag.counts()
+        msg = RecorderStatus(bag=str(self.bag.path), ready=ready)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.topics = [r[0] for r in rows]
+        msg.graph_publishers = [int(r[1]) for r in rows]
+        msg.matched_publishers = [int(r[2]) for r in rows]
+        msg.messages = [int(counts.get(r[0], 0)) for r in rows]
+        self.pub_status.publish(msg)
 
     def _on_message(self, name, data):
         now = time.time_ns()
@@ -213,71 +239,33 @@ class Recorder(Node):
             self.bag.add_topic(name, self._subs[name][1], offered)
         self.bag.write(name, data, now)
 
+    def drain(self, executor, drain=2.0, quiet=0.1):
+        """After a stop: take what DDS still holds, so an acknowledged publisher is complete.
+
+        Ends after ``quiet`` s without a message or ``drain`` s in all.
+        """
+        end = time.monotonic() + drain
+        self.last_message = time.monotonic()
+        while time.monotonic() < end and time.monotonic() - self.last_message < quiet:
+            executor.spin_once(timeout_sec=0.02)
+
     def close(self):
-        """Finish the bag; safe to call twice."""
+        """Finish the bag (summary, metadata.yaml), then the base class's close; idempotent."""
         counts = self.bag.counts()
         self.bag.close()
         total = sum(counts.values())
         self.get_logger().info(f'bag {self.bag.path} closed: {total} messages on '
                                f'{len(counts)} topics')
-
-
-def install_stop_handlers():
-    """SIGINT/SIGTERM set an event instead of raising.
-
-    rclpy's own handlers raise KeyboardInterrupt wherever the main thread is, which
-    can be inside a chunk write and lose that chunk; a flag checked between
-    callbacks never interrupts the writer.
-    """
-    stop = threading.Event()
-
-    def handler(signum, frame):
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, handler)
-    return stop
-
-
-def spin_until(executor, stop, node=None, drain=2.0, quiet=0.1):
-    """Spin until ``stop`` is set; then take what DDS still holds for ``node``.
-
-    Draining ends after ``quiet`` s without a message or ``drain`` s in all, so a
-    publisher that was acknowledged before the signal is recorded in full.
-    """
-    while not stop.is_set() and rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
-    if node is None or not rclpy.ok():
-        return
-    end = time.monotonic() + drain
-    node.last_message = time.monotonic()
-    while time.monotonic() < end and time.monotonic() - node.last_message < quiet:
-        executor.spin_once(timeout_sec=0.02)
+        super().close()
 
 
 def main(args=None):
     """Entry point of ``ros2 run auv_reconfig recorder``."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = install_stop_handlers()
-    node = None
-    status = 0
-    try:
-        node = Recorder()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin_until(executor, stop, node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, BagError) as exc:
-        print(f'recorder: {exc}', file=sys.stderr)
-        status = 2
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run(Recorder, args, executor_factory=SingleThreadedExecutor, name=names.RECORDER,
+               startup_errors=(ValueError, BagError))
 
+
+console = entry(main)
 
 if __name__ == '__main__':
-    sys.exit(main())
+    console()

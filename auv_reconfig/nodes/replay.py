@@ -14,9 +14,7 @@ provided its message types are installed.
 """
 
 import argparse
-import signal
 import sys
-import threading
 import time
 
 import rclpy
@@ -28,15 +26,22 @@ from rclpy.utilities import remove_ros_args
 from auv_reconfig.recording import BagError, BagReader
 from auv_reconfig.recording.qos import load_profiles
 from auv_reconfig.recording.rosqos import dict_to_profile, message_class
+from auv_reconfig.ros import names
+from auv_reconfig.ros.runner import entry, install_stop_handlers
 
 
 class UsageError(ValueError):
     """Bad command line: one line, exit status 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
 def parse_args(argv):
-    """Parse the replay command line (ROS arguments already removed)."""
-    parser = argparse.ArgumentParser(prog='replay', description=__doc__.split('\n')[0])
+    """Parse the replay command line (ROS arguments already removed); UsageError if bad."""
+    parser = _Parser(prog='replay', description=__doc__.split('\n')[0])
     parser.add_argument('bag', help='bag directory or .mcap file')
     parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     parser.add_argument('--topics', nargs='+', default=None, help='only these topics')
@@ -52,6 +57,7 @@ def parse_args(argv):
                         help='publisher history depth')
     parser.add_argument('--timeout', type=float, default=30.0,
                         help='s to wait for subscribers and acknowledgements')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
     if not args.rate > 0:
         raise UsageError(f'--rate must be > 0, got {args.rate}')
@@ -142,15 +148,24 @@ class Player:
 
     def play_once(self, stop):
         """Publish the bag from the start offset; False if stopped."""
+        from tqdm import tqdm
+
         self.start = self.first + int(self.args.start_offset * 1e9)
         t0_wall = time.monotonic()
-        for m in self.bag.messages(self.topics, start=self.start):
-            self._sleep_until(schedule(m.log_time, self.start, t0_wall, self.args.rate),
-                              t0_wall, stop)
-            if stop.is_set():
-                return False
-            self.pubs[m.topic].publish(m.data)
-            self.count += 1
+        total = sum(1 for _ in self.bag.messages(self.topics, start=self.start))
+        bar = tqdm(total=total, unit='msg', desc='replay', file=sys.stderr,
+                   disable=self.args.quiet, leave=False)
+        try:
+            for m in self.bag.messages(self.topics, start=self.start):
+                self._sleep_until(schedule(m.log_time, self.start, t0_wall, self.args.rate),
+                                  t0_wall, stop)
+                if stop.is_set():
+                    return False
+                self.pubs[m.topic].publish(m.data)
+                self.count += 1
+                bar.update(1)
+        finally:
+            bar.close()
         return True
 
     def wait_acked(self):
@@ -163,7 +178,11 @@ def run(argv, stop):
     """Replay as asked by ``argv``; return the exit status."""
     args = parse_args(remove_ros_args(argv)[1:])
     bag = BagReader(args.bag)
-    node = rclpy.create_node('replay')
+    if bag.recovered:
+        print(f'replay: warning: {bag.mcap_path} was not closed (the recorder was killed?); '
+              f'playing the {bag.message_count} messages up to its last complete chunk '
+              "(auv-reconfig bag repair writes a complete copy)", file=sys.stderr)
+    node = rclpy.create_node(names.REPLAY)
     try:
         player = Player(node, bag, args)
         if not player.topics:
@@ -189,9 +208,7 @@ def main(args=None):
     """Entry point of ``ros2 run auv_reconfig replay``."""
     argv = list(sys.argv if args is None else ['replay', *args])
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.set())
+    stop = install_stop_handlers()
     try:
         return run(argv, stop)
     except (BagError, UsageError) as exc:
@@ -201,5 +218,7 @@ def main(args=None):
         rclpy.try_shutdown()
 
 
+console = entry(main)
+
 if __name__ == '__main__':
-    sys.exit(main())
+    console()

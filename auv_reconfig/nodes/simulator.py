@@ -1,22 +1,31 @@
-"""Simulator node: the core vehicle model (``core.plant``) stepped in lockstep with the loop.
+"""Simulator node: the truth plant (``core.plant``) stepped in lockstep with the loop.
 
-Owns time. For control step k it publishes ``/auv/thruster_state``,
-``/auv/odom`` and ``/clock`` stamped t_k = k dt, then waits for the
-``/auv/thruster_command`` stamped t_k (computed from that very odometry), holds
-it over one RK4 step and publishes step k + 1. So the distributed loop is the
-in-process rollout step for step. ``real_time_factor`` sets the pace (0 or
-inf: as fast as the loop closes); it is kept as an average: a loop that fell
-behind (e.g. while the GA shares the CPU) catches up afterwards, unless it is
-more than ``CATCH_UP`` s of wall time late. A command that has not arrived within
-``command_timeout`` s of wall time is missed: the step is taken with the last
-command and counted. Mean / p99 of the wall period per step, loop latency and
-missed steps go to the log every ``stats_period`` s and at exit, and to
-``stats_file`` (JSON) when set.
+Owns time. For control step k it publishes ``thruster_state``, ``odom`` and
+``/clock`` stamped t_k = k dt, then waits for the ``thruster_command`` stamped
+t_k (computed from that very odometry), holds it over one RK4 step and
+publishes step k + 1. So the distributed loop is the in-process rollout step
+for step. ``real_time_factor`` sets the pace (0 or inf: as fast as the loop
+closes); it is kept as an average: a loop that fell behind (e.g. while the GA
+shares the CPU) catches up afterwards, unless it is more than ``CATCH_UP`` s of
+wall time late. A command that has not arrived within ``command_timeout`` s of
+wall time is missed: the step is taken with the last command and counted.
+Mean / p99 of the wall period per step, loop latency and missed steps go to the
+log every ``stats_period`` s and at exit, and to ``stats_file`` (JSON) when set.
 
-Thruster angles follow ``/auv/thruster_setpoint`` through the rate-limited
-servo model; ``current`` (NED, m/s) is a parameter the supervisor sets per task;
-``/simulator/reset`` (std_srvs/Trigger) puts the vehicle back at its initial
-state at t = 0.
+Truth and nominal: the plant integrates the *truth*, which may differ from the
+vehicle file's nominal model the controller, allocator and optimizer use:
+``perturbation_seed`` >= 0 draws one truth from the file's ``uncertainty:``
+block; otherwise the ``truth_*`` factors and ``current_error`` give it
+explicitly (all 1 and 0: the nominal model). ``sensor_noise`` adds the file's
+measurement noise to the published odometry (seeded by ``noise_seed``). The
+truth is logged at start-up; nodes other than this one never see it.
+
+Thruster angles follow ``thruster_setpoint`` through the rate-limited servo
+model; ``current`` (NED, m/s) is the planned current the supervisor sets per
+task (the true one adds ``current_error``); ``~/reset`` (std_srvs/Trigger) puts
+the vehicle back at its initial state at t = 0; ``~/inject_fault``
+(auv_reconfig_interfaces/InjectFault) makes a thruster dead, weak or stuck, or
+clears it, and each change is published on ``faults`` (source "injected").
 """
 
 import json
@@ -27,22 +36,25 @@ from pathlib import Path
 import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from auv_reconfig.core.configuration import resolve_configuration
+from auv_reconfig.core.faults import parse_fault
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import Plant
 from auv_reconfig.core.rollout import initial_state
+from auv_reconfig.core.uncertainty import Perturbation, drawn_truth
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig.ros import names
+from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
-from auv_reconfig.ros.runner import run
-from auv_reconfig_interfaces.msg import MissionStatus
+from auv_reconfig.ros.runner import entry, run
+from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus
+from auv_reconfig_interfaces.srv import InjectFault
 
 
 def _rtf_check(value):
@@ -52,23 +64,45 @@ def _rtf_check(value):
 
 
 CATCH_UP = 10.0  # wall s: a loop that fell behind by less catches up (the RTF is an average)
+TRUTH_FACTORS = ('truth_added_mass', 'truth_linear_damping', 'truth_quadratic_damping')
 
 PARAMS = [
     Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML (absolute, or relative to '
           'the cwd or the package share dir)', read_only=True),
-    Param('mission_file', '', 'mission YAML: when set, start with the baseline tracking point '
-          'on the first task start pose (overrides initial_pose)', read_only=True),
-    Param('initial_pose', [0.0] * 6, 'initial eta (x, y, z m NED; roll, pitch, yaw rad)',
-          size=6, read_only=True),
+    Param('mission_file', 'config/missions/tidal_turbine.yaml', 'mission YAML: start with the '
+          'initial configuration\'s tracking point on the first task start pose (empty: at '
+          'initial_pose)', read_only=True),
+    Param('initial_pose', [0.0, 0.0, 3.0, 0.0, 0.0, 0.0], 'initial eta (x, y, z m NED; roll, '
+          'pitch, yaw rad)', size=6, read_only=True),
     Param('initial_configuration', '', 'configuration giving the initial thruster angles: a '
           'name in the vehicle file, a configuration YAML, or empty for the baseline',
           read_only=True),
-    Param('dt', 0.05, 'simulation and control step, s', lo=1e-3, hi=1.0, read_only=True),
+    Param('dt', 0.02, 'simulation and control step, s (50 Hz)', lo=1e-3, hi=1.0,
+          read_only=True),
     Param('real_time_factor', 5.0, 'sim seconds per wall second at most (0 or inf: as fast '
           'as the loop closes)', lo=0.0, allow_inf=True, check=_rtf_check),
     Param('command_timeout', 0.5, 'wall s to wait for the thruster command of a step before '
           'stepping with the last one (a missed control step)', lo=1e-3, hi=60.0),
-    Param('current', [0.0, 0.0, 0.0], 'ocean current, NED, m/s', size=3, lo=-3.0, hi=3.0),
+    Param('current', [0.0, 0.0, 0.0], 'planned ocean current, NED, m/s (the supervisor sets '
+          'it per task); the truth adds current_error', size=3, lo=-3.0, hi=3.0),
+    Param('perturbation_seed', -1, 'draw the truth plant from the vehicle file\'s uncertainty '
+          'block with this seed (-1: use the truth_* factors and current_error)', lo=-1,
+          hi=2**31 - 1, read_only=True),
+    Param('truth_added_mass', [1.0] * 6, 'truth / nominal added mass, per DOF', size=6,
+          lo=0.05, hi=20.0, read_only=True),
+    Param('truth_linear_damping', [1.0] * 6, 'truth / nominal linear damping, per DOF',
+          size=6, lo=0.05, hi=20.0, read_only=True),
+    Param('truth_quadratic_damping', [1.0] * 6, 'truth / nominal quadratic damping, per DOF',
+          size=6, lo=0.05, hi=20.0, read_only=True),
+    Param('truth_mass', 1.0, 'truth / nominal mass and inertia (displaced volume follows)',
+          lo=0.5, hi=2.0, read_only=True),
+    Param('truth_thrust', [1.0], 'truth / nominal thrust coefficient: one value for every '
+          'thruster, or one per thruster', lo=0.0, hi=2.0, read_only=True),
+    Param('current_error', [0.0, 0.0, 0.0], 'true current minus the planned one, NED, m/s',
+          size=3, lo=-3.0, hi=3.0, read_only=True),
+    Param('sensor_noise', False, 'add the vehicle file\'s sensor noise to the published '
+          'odometry', read_only=True),
+    Param('noise_seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1, read_only=True),
     Param('stats_file', '', 'JSON file for loop statistics (empty: none)'),
     Param('stats_period', 10.0, 'wall s between loop statistics log lines', lo=0.1),
 ]
@@ -110,11 +144,27 @@ class LoopStats:
                 f"{s['missed_steps']}, RTF {s['rtf']:.2f}")
 
 
-class SimulatorNode(Node):
+def truth_from_parameters(vehicle, p):
+    """The Perturbation the simulator's parameters describe (ValueError naming the field)."""
+    n = vehicle.thrusters.n
+    noise = int(p['noise_seed']) if p['sensor_noise'] else -1
+    if p['perturbation_seed'] >= 0:
+        return drawn_truth(vehicle, p['perturbation_seed'], noise)
+    thrust = list(p['truth_thrust'])
+    if len(thrust) not in (1, n):
+        raise ValueError(f'truth_thrust: needs 1 or {n} factors (thrusters: '
+                         f'{", ".join(vehicle.thrusters.names)}), got {thrust}')
+    return Perturbation.from_factors(
+        n, added_mass=p['truth_added_mass'], linear_damping=p['truth_linear_damping'],
+        quadratic_damping=p['truth_quadratic_damping'], mass=p['truth_mass'], thrust=thrust,
+        current_error=p['current_error'], noise_seed=noise)
+
+
+class SimulatorNode(SuiteNode):
     """Lockstep simulator of one vehicle (see module docstring)."""
 
     def __init__(self, **kwargs):
-        super().__init__('simulator', **kwargs)
+        super().__init__(names.SIMULATOR, sim_time=False, **kwargs)
         p = declare(self, PARAMS, on_change=self._on_change)
         self.vehicle = load_vehicle(resolve_path(p['vehicle_file'], 'vehicle_file'))
         self.names = self.vehicle.thrusters.names
@@ -130,8 +180,9 @@ class SimulatorNode(Node):
             eta0, nu0 = x0[:6], x0[6:]
         self.dt = float(p['dt'])
         self.dt_ns = cv.seconds_to_ns(self.dt)
+        truth = truth_from_parameters(self.vehicle, p)
         self.plant = Plant(self.vehicle, self.dt, config.azimuth, config.elevation,
-                           p['current'])
+                           p['current'], truth)
         self._initial = (eta0.copy(), nu0.copy(), config.azimuth.copy(),
                          config.elevation.copy())
         self.plant.reset(eta0, nu0, azimuth=config.azimuth, elevation=config.elevation)
@@ -151,6 +202,7 @@ class SimulatorNode(Node):
         self.pub_state = self.create_publisher(JointState, names.THRUSTER_STATE, LOOP_QOS)
         self.pub_odom = self.create_publisher(Odometry, names.ODOM, LOOP_QOS)
         self.pub_clock = self.create_publisher(ClockMsg, names.CLOCK, LOOP_QOS)
+        self.pub_faults = self.create_publisher(FaultEvent, names.FAULTS, LATCHED_QOS)
         self.create_subscription(JointState, names.THRUSTER_COMMAND, self._on_command,
                                  LOOP_QOS)
         self.create_subscription(JointState, names.THRUSTER_SETPOINT, self._on_setpoint,
@@ -158,15 +210,19 @@ class SimulatorNode(Node):
         self.create_subscription(MissionStatus, names.MISSION_STATUS, self._on_status,
                                  STATUS_QOS)
         self.create_service(Trigger, names.private_topic(names.RESET), self._on_reset)
-        # Wall-clock timers: with use_sim_time they would wait on the /clock this node
-        # itself publishes, and the watchdog could never fire while the loop is stuck.
+        self.create_service(InjectFault, names.private_topic(names.INJECT_FAULT),
+                            self._on_inject)
+        # Wall-clock timers: on sim time they would wait on the /clock this node itself
+        # publishes, and the watchdog could never fire while the loop is stuck.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.timeout / 4, 0.05), self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
         self._publish()
+        what = 'the nominal model' if truth.is_nominal else truth.describe()
         self.get_logger().info(
             f'simulating {self.vehicle.name} at dt {self.dt} s, real-time factor {self.rtf:g}, '
-            f'start eta {np.round(eta0, 3).tolist()}; waiting for the control loop')
+            f'start eta {np.round(eta0, 3).tolist()}; truth: {what}; waiting for the control '
+            'loop')
 
     # -- parameters --------------------------------------------------------------
     def _on_change(self, new):
@@ -177,7 +233,6 @@ class SimulatorNode(Node):
             self._anchor = None
         if 'command_timeout' in new:
             self.timeout = float(new['command_timeout'])
-        return None
 
     # -- loop --------------------------------------------------------------------
     def _stamp(self):
@@ -191,16 +246,17 @@ class SimulatorNode(Node):
             stamp, self.names, self.plant.azimuth, self.plant.elevation,
             self.plant.azimuth_rate, self.plant.elevation_rate,
             self.vehicle.thrusters.speed(thrust), thrust))
-        self.pub_odom.publish(cv.odometry_msg(stamp, x[0:6], x[6:12]))
+        eta, nu = self.plant.measured()
+        self.pub_odom.publish(cv.odometry_msg(stamp, eta, nu))
         self.pub_clock.publish(ClockMsg(clock=cv.ns_to_time(stamp)))
         self._sent_at = time.monotonic()
 
     def _on_status(self, msg):
-        if msg.state in ('done', 'aborted') and not self._finished:
+        if msg.state in ('done', 'aborted', 'failed') and not self._finished:
             self._finished = True
             self.get_logger().info(f'mission {msg.state}: simulation paused at '
                                    f't = {self.plant.time:.2f} s')
-            self.close()
+            self.report()
 
     def _on_command(self, msg):
         if self._finished or cv.time_to_ns(msg.header.stamp) != self._stamp():
@@ -223,9 +279,7 @@ class SimulatorNode(Node):
         self._advance(u)
 
     def _on_watchdog(self):
-        if time.monotonic() - self._sent_at < self.timeout:
-            return
-        if self._finished:
+        if self._finished or time.monotonic() - self._sent_at < self.timeout:
             return
         if not self._closed:
             self._publish()  # nobody answered yet: offer the first step again
@@ -244,7 +298,7 @@ class SimulatorNode(Node):
         self.stats.wall_last = time.monotonic()
         if self.plant.diverged():
             self.get_logger().error(f'vehicle state diverged at t = {self.plant.time:.2f} s '
-                                    '(call /simulator/reset)', throttle_duration_sec=2.0)
+                                    '(call ~/reset)', throttle_duration_sec=2.0)
         if 0.0 < self.rtf < math.inf:
             now = time.monotonic()
             if self._anchor is None:
@@ -282,6 +336,40 @@ class SimulatorNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _on_inject(self, request, response):
+        kind = str(request.kind)
+        try:
+            if kind == 'clear':
+                i = self.plant.clear_fault(str(request.thruster))
+                fault = None
+            else:
+                fault = parse_fault(self.vehicle.thrusters, str(request.thruster), kind,
+                                    value=float(request.efficiency),
+                                    azimuth_deg=float(request.azimuth_deg),
+                                    elevation_deg=float(request.elevation_deg), field='request')
+                i = self.plant.inject_fault(fault)
+        except ValueError as exc:
+            response.success = False
+            response.message = str(exc)
+            self.get_logger().error(f'fault injection refused: {exc}')
+            return response
+        msg = FaultEvent()
+        msg.header.stamp = cv.ns_to_time(self._stamp())
+        msg.header.frame_id = cv.BODY_FRAME
+        msg.thruster = self.names[i]
+        msg.kind = kind
+        msg.efficiency = float(self.plant.health.efficiency[i])
+        msg.azimuth = float(self.plant.azimuth[i])
+        msg.elevation = float(self.plant.elevation[i])
+        msg.source = 'cleared' if fault is None else 'injected'
+        what = f'{self.names[i]} repaired' if fault is None else fault.describe()
+        msg.message = f'{what} at t = {self.plant.time:.2f} s'
+        self.pub_faults.publish(msg)
+        response.success = True
+        response.message = msg.message
+        self.get_logger().warn(f'fault {msg.source}: {msg.message}')
+        return response
+
     # -- statistics ----------------------------------------------------------------
     def _on_stats(self):
         if self._closed:
@@ -296,18 +384,25 @@ class SimulatorNode(Node):
             tmp.write_text(json.dumps(self.stats.summary(), indent=2))
             tmp.replace(path)
 
-    def close(self):
+    def report(self):
         """Final statistics line and file (once per mission end)."""
         if self.stats.steps and self._reported != self.stats.steps:
             self._reported = self.stats.steps
             self.get_logger().info('final ' + self.stats.line())
             self._write_stats()
 
+    def close(self):
+        """Before the node goes: the final statistics, then the base class's close."""
+        self.report()
+        super().close()
+
 
 def main(args=None):
     """Run the simulator node."""
-    return run(SimulatorNode, args, name='simulator')
+    return run(SimulatorNode, args, name=names.SIMULATOR)
 
+
+console = entry(main)
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    console()

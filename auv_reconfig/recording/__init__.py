@@ -2,6 +2,7 @@
 
 * :mod:`.writer` — :class:`BagWriter`, the crash-safe bag writer the recorder node uses;
 * :mod:`.reader` — :class:`BagReader` for any rosbag2 MCAP bag, and :func:`validate`;
+* :mod:`.repair` — :func:`repair`: a complete copy of a bag cut short by a crash;
 * :mod:`.msgdefs` — complete ``ros2msg`` definitions from the ament index;
 * :mod:`.qos` — QoS profiles in rosbag2's stored form;
 * :mod:`.rosqos` — the one rclpy-aware module: QoSProfile <-> stored form, type lookup.
@@ -9,6 +10,8 @@
 
 from .errors import BagError
 from .reader import BagReader, RawMessage, TopicInfo, validate
+from .repair import repair
 from .writer import BagWriter
 
-__all__ = ['BagError', 'BagReader', 'BagWriter', 'RawMessage', 'TopicInfo', 'validate']
+__all__ = ['BagError', 'BagReader', 'BagWriter', 'RawMessage', 'TopicInfo', 'repair',
+           'validate']

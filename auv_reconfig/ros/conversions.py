@@ -25,12 +25,13 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Transform, Twist, Vector3, WrenchStamped
+from geometry_msgs.msg import AccelStamped, Point, Transform, Twist, Vector3, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from auv_reconfig.core.configuration import PropulsionConfig
+from auv_reconfig.core.faults import ThrusterHealth
 from auv_reconfig.core.schema import Fields
 from auv_reconfig.core.tasks import load_task
 from auv_reconfig.core.vehicle import Vehicle
@@ -38,7 +39,6 @@ from auv_reconfig.core.vehicle import Vehicle
 WORLD_FRAME = 'world_ned'
 BODY_FRAME = 'base_link_frd'
 REFERENCE_JOINT = 'tracking_point'
-MAX_TASK_STEPS = 1_000_000
 
 
 # -- time ---------------------------------------------------------------------
@@ -210,6 +210,27 @@ def wrench_from_msg(msg):
     return tau
 
 
+def accel_msg(stamp_ns, w):
+    """geometry_msgs/AccelStamped of the controller's integral acceleration w (6,), world_ned.
+
+    linear: NED m/s^2 of the tracking point; angular: Euler-angle rad/s^2.
+    """
+    msg = AccelStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    a = msg.accel
+    a.linear.x, a.linear.y, a.linear.z = float(w[0]), float(w[1]), float(w[2])
+    a.angular.x, a.angular.y, a.angular.z = float(w[3]), float(w[4]), float(w[5])
+    return msg
+
+
+def accel_from_msg(msg):
+    """The integral acceleration w (6,) of an AccelStamped."""
+    a = msg.accel
+    return np.array([a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y,
+                     a.angular.z])
+
+
 # -- reference ----------------------------------------------------------------
 def reference_msg(stamp_ns, pose, vel, acc):
     """MultiDOFJointTrajectory holding the reference of one control step (see module)."""
@@ -266,6 +287,9 @@ def _twist_array(twists):
 
 
 # -- configurations, tasks, fitness ---------------------------------------------
+ANGLE_SNAP = 1e-4  # rad: a value this close to a bound is taken as the bound (90 deg = 1.5708)
+
+
 def config_to_msg(config, msg_type):
     """auv_reconfig_interfaces/PropulsionConfig (``msg_type``) of a core configuration."""
     msg = msg_type()
@@ -274,6 +298,7 @@ def config_to_msg(config, msg_type):
     msg.elevation = [float(v) for v in config.elevation]
     msg.kp = [float(v) for v in config.kp]
     msg.kd = [float(v) for v in config.kd]
+    msg.ki = [float(v) for v in config.ki]
     rp = config.tracking_point
     msg.tracking_point = Point(x=float(rp[0]), y=float(rp[1]), z=float(rp[2]))
     return msg
@@ -283,7 +308,8 @@ def config_from_msg(msg, vehicle: Vehicle, field='current'):
     """Core PropulsionConfig from a message, checked against ``vehicle``.
 
     Raises ValueError naming the field: thruster count, angle bounds, gains >= 0,
-    finiteness.
+    finiteness. An angle within ``ANGLE_SNAP`` of a bound (a bound typed with four
+    decimals, 1.5708 for 90 deg) is taken as that bound.
     """
     t = vehicle.thrusters
     az = np.array(msg.azimuth, dtype=float)
@@ -294,23 +320,32 @@ def config_from_msg(msg, vehicle: Vehicle, field='current'):
                              f'({", ".join(t.names)}), got {value.size}')
     kp = np.array(msg.kp, dtype=float)
     kd = np.array(msg.kd, dtype=float)
+    ki = np.array(msg.ki, dtype=float)
     rp = np.array([msg.tracking_point.x, msg.tracking_point.y, msg.tracking_point.z])
     for key, value in (('azimuth', az), ('elevation', el), ('kp', kp), ('kd', kd),
-                       ('tracking_point', rp)):
+                       ('ki', ki), ('tracking_point', rp)):
         if not np.all(np.isfinite(value)):
             raise ValueError(f'{field}.{key}: must be finite, got {value.tolist()}')
     for key, value, lo, hi in (('azimuth', az, t.az_min, t.az_max),
                                ('elevation', el, t.el_min, t.el_max)):
-        bad = np.flatnonzero((value < lo - 1e-9) | (value > hi + 1e-9))
+        bad = np.flatnonzero((value < lo - ANGLE_SNAP) | (value > hi + ANGLE_SNAP))
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f'{field}.{key}[{i}]: {value[i]:.4g} rad is outside the bounds '
-                             f'of thruster {t.names[i]} [{lo[i]:.4g}, {hi[i]:.4g}]')
-    for key, value in (('kp', kp), ('kd', kd)):
+            raise ValueError(
+                f'{field}.{key}[{i}]: {value[i]:.7g} rad ({math.degrees(value[i]):.4f} deg) is '
+                f'outside the bounds of thruster {t.names[i]} [{lo[i]:.7g}, {hi[i]:.7g}] rad '
+                f'([{math.degrees(lo[i]):g}, {math.degrees(hi[i]):g}] deg)')
+        np.clip(value, lo, hi, out=value)
+    for key, value in (('kp', kp), ('kd', kd), ('ki', ki)):
         if np.any(value < 0):
             raise ValueError(f'{field}.{key}: gains must be >= 0, got {value.tolist()}')
+    unstable = np.flatnonzero((ki > 0) & (ki >= kp * kd))
+    if unstable.size:
+        i = int(unstable[0])
+        raise ValueError(f'{field}.ki[{i}]: {ki[i]:g} must be below kp*kd = {kp[i] * kd[i]:g} '
+                         '(the stability limit of the integral loop)')
     return PropulsionConfig(name=msg.name or 'requested', azimuth=az, elevation=el, kp=kp,
-                            kd=kd, tracking_point=rp)
+                            kd=kd, ki=ki, tracking_point=rp)
 
 
 def task_to_msg(task, msg_type):
@@ -330,6 +365,7 @@ def task_to_msg(task, msg_type):
     msg.start_angle = float(task.start_angle)
     msg.speed = float(task.speed)
     msg.yaw = float(task.yaw)
+    msg.start_time = float(task.start_time)
     msg.current = Vector3(x=float(task.current[0]), y=float(task.current[1]),
                           z=float(task.current[2]))
     return msg
@@ -350,13 +386,15 @@ def task_from_msg(msg, field='task'):
         raise ValueError(f'{field}.name: must not be empty, got {name!r}')
     # Every field must be finite, also those this kind of task does not use.
     for key in ('duration', 'dt', 'radius', 'turns', 'depth_change', 'start_angle', 'speed',
-                'yaw', 'start', 'goal', 'center', 'current'):
+                'yaw', 'start', 'goal', 'center', 'current', 'start_time'):
         value = getattr(msg, key)
         value = _point(value) if hasattr(value, 'x') else float(value)
         if not np.all(np.isfinite(value)):
             raise ValueError(f'{field}.{key}: must be finite, got {value}')
     data = {'name': name, 'kind': str(msg.kind), 'dt': float(msg.dt),
             'duration': float(msg.duration), 'current': list(_point(msg.current))}
+    if msg.start_time:
+        data['start_time'] = float(msg.start_time)
     if msg.kind == 'survey':
         data.update(center=list(_point(msg.center)), radius=float(msg.radius),
                     turns=float(msg.turns), depth_change=float(msg.depth_change),
@@ -366,12 +404,7 @@ def task_from_msg(msg, field='task'):
                     yaw_deg=math.degrees(msg.yaw))
         if msg.kind == 'transit' or msg.speed != 0.0:
             data['speed'] = float(msg.speed)  # 0 on station keeping: the loader's default
-    task = load_task(Fields(data, '', field), default_dt=float(msg.dt))
-    steps = task.steps
-    if steps > MAX_TASK_STEPS:
-        raise ValueError(f'{field}.duration: gives {steps} control steps at dt {task.dt} s; '
-                         f'needs at most {MAX_TASK_STEPS}')
-    return task
+    return load_task(Fields(data, '', field), default_dt=float(msg.dt))
 
 
 def fitness_to_msg(fitness, msg_type):
@@ -383,6 +416,8 @@ def fitness_to_msg(fitness, msg_type):
     msg.saturation = float(fitness.saturation)
     msg.objective = float(fitness.objective)
     msg.diverged = bool(fitness.diverged)
+    msg.rms_origin = float(fitness.rms_origin)
+    msg.rms_bow = float(fitness.rms_bow)
     return msg
 
 
@@ -390,4 +425,60 @@ def fitness_from_msg(msg):
     """Plain dict of a TaskFitness message (for logs and result files)."""
     return {'ise': msg.tracking_ise, 'rms': msg.tracking_rms, 'energy': msg.energy,
             'saturation': msg.saturation, 'objective': msg.objective,
-            'diverged': bool(msg.diverged)}
+            'diverged': bool(msg.diverged), 'rms_origin': msg.rms_origin,
+            'rms_bow': msg.rms_bow}
+
+
+_ENSEMBLE_FIELDS = ('members', 'objective', 'mean_rms', 'worst_rms', 'mean_rms_bow',
+                    'worst_rms_bow', 'mean_energy', 'worst_energy', 'worst_saturation', 'lost')
+
+
+def ensemble_to_msg(fitness, msg_type):
+    """auv_reconfig_interfaces/EnsembleFitness of a core optimizer EnsembleFitness."""
+    msg = msg_type()
+    for key in _ENSEMBLE_FIELDS:
+        value = getattr(fitness, key)
+        setattr(msg, key, int(value) if key in ('members', 'lost') else float(value))
+    return msg
+
+
+def ensemble_from_msg(msg):
+    """Plain dict of an EnsembleFitness message."""
+    return {key: getattr(msg, key) for key in _ENSEMBLE_FIELDS}
+
+
+def health_from_request(request, vehicle, field='request'):
+    """Known ThrusterHealth of a Reconfigure request (empty arrays: all healthy)."""
+    n = vehicle.thrusters.n
+    eff = list(request.efficiency)
+    stuck = list(request.stuck)
+    az, el = list(request.stuck_azimuth), list(request.stuck_elevation)
+    if not (eff or stuck or az or el):
+        return ThrusterHealth.healthy(n)
+    eff = eff or [1.0] * n
+    stuck = stuck or [False] * n
+    az = az or [math.nan] * n
+    el = el or [math.nan] * n
+    for key, values in (('efficiency', eff), ('stuck', stuck), ('stuck_azimuth', az),
+                        ('stuck_elevation', el)):
+        if len(values) != n:
+            raise ValueError(f'{field}.{key}: needs {n} entries (one per thruster of '
+                             f'{vehicle.name}: {", ".join(vehicle.thrusters.names)}) or none, '
+                             f'got {len(values)}')
+    try:
+        return ThrusterHealth.from_arrays(eff, stuck, az, el)
+    except ValueError as exc:
+        raise ValueError(f'{field}.{exc}') from None
+
+
+def health_to_request(request, health):
+    """Fill a Reconfigure request's health fields from a ThrusterHealth (all healthy: empty)."""
+    if not health.any_fault:
+        return request
+    request.efficiency = [float(v) for v in health.efficiency]
+    request.stuck = [bool(v) for v in health.stuck]
+    request.stuck_azimuth = [float(v) if s else 0.0 for v, s in zip(health.azimuth,
+                                                                    health.stuck, strict=True)]
+    request.stuck_elevation = [float(v) if s else 0.0
+                               for v, s in zip(health.elevation, health.stuck, strict=True)]
+    return request

@@ -21,7 +21,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 
 PACKAGE = 'auv_reconfig'
 
@@ -65,7 +65,9 @@ def descriptor(p: Param):
 
 def problem(p: Param, value):
     """Why ``value`` is not acceptable for ``p`` (one line), or None."""
-    if isinstance(p.default, (list, tuple)):
+    if isinstance(p.default, (list, tuple)) and p.default and isinstance(p.default[0], str):
+        pass  # a list of strings: its rule, if any, is the check
+    elif isinstance(p.default, (list, tuple)):
         arr = np.asarray(value, dtype=float) if len(value) else np.zeros(0)
         if p.size is not None and arr.size != p.size:
             return f'{p.name}: needs {p.size} numbers, got {list(value)}'
@@ -96,12 +98,15 @@ def problem(p: Param, value):
     return None
 
 
-def declare(node, params, on_change=None):
+def declare(node, params, on_change=None, check=None):
     """Declare ``params`` on ``node``; return {name: value}.
 
     Raises ValueError (one line naming the parameter and value) when a start
-    value breaks its rule. ``on_change(dict of new values)`` is called after a
-    live change has been accepted; it may return an error text to refuse it.
+    value breaks its rule. Live changes follow the Jazzy contract: they are
+    validated in the on-set callback (each value by its rule, then
+    ``check(dict of new values)``, which may return a reason to refuse the whole
+    change) and applied in the post-set callback by ``on_change(dict of new
+    values)``, once they are set.
     """
     table = {p.name: p for p in params}
     for p in params:
@@ -115,28 +120,57 @@ def declare(node, params, on_change=None):
         why = problem(p, values[p.name])
         if why:
             raise ValueError(why)
+    if check is not None:
+        why = check(dict(values))
+        if why:
+            raise ValueError(why)
+    _name_undeclared(node)
 
-    def callback(changes):
-        new = {}
-        for change in changes:
-            p = table.get(change.name)
-            if p is None:
-                continue  # use_sim_time and other standard parameters
+    def ours(changes):
+        return {c.name: c.value for c in changes if c.name in table}
+
+    def validate(changes):
+        new = ours(changes)
+        for name, value in new.items():
+            p = table[name]
             if p.read_only:
                 return SetParametersResult(successful=False,
                                            reason=f'{p.name}: read-only after start-up')
-            why = problem(p, change.value)
+            why = problem(p, value)
             if why:
                 return SetParametersResult(successful=False, reason=why)
-            new[p.name] = change.value
-        if new and on_change is not None:
-            why = on_change(new)
+        if new and check is not None:
+            why = check(new)
             if why:
                 return SetParametersResult(successful=False, reason=why)
         return SetParametersResult(successful=True)
 
-    node.add_on_set_parameters_callback(callback)
+    def apply(changes):
+        new = ours(changes)
+        if new and on_change is not None:
+            on_change(new)
+
+    node.add_on_set_parameters_callback(validate)
+    node.add_post_set_parameters_callback(apply)
     return values
+
+
+def _name_undeclared(node):
+    """Make a set of an undeclared parameter say which one and what exists.
+
+    rclpy (Jazzy) reports it as "Invalid access to undeclared parameter(s): []"
+    (the names are lost); this check raises the same exception with the names
+    and the node's parameters, so `ros2 param set` prints a useful reason.
+    """
+    def check_undeclared(parameter_list):
+        unknown = [p.name for p in parameter_list if not node.has_parameter(p.name)]
+        if unknown:
+            known = ', '.join(sorted(node._parameters))
+            raise ParameterNotDeclaredException(
+                f'{unknown} on node {node.get_name()} (its parameters: {known})')
+
+    if hasattr(node, '_check_undeclared_parameters'):
+        node._check_undeclared_parameters = check_undeclared
 
 
 def share_dir():

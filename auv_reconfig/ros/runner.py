@@ -1,16 +1,30 @@
-"""The Jazzy ``main()`` every node shares, with one-line errors instead of tracebacks.
+"""The Jazzy ``main()`` every node shares: one-line start-up errors, a quick clean stop.
 
-``rclpy.init(args=args)``, build the node, spin inside ``try``, stop on
-``KeyboardInterrupt`` / ``ExternalShutdownException``, and always
-``destroy_node()`` + ``rclpy.try_shutdown()``. A ``ValueError`` from start-up (a
-bad parameter or file) prints ``<node>: <reason>`` and exits with status 2.
+``run`` initialises rclpy with its own SIGINT/SIGTERM handling (a flag the spin
+loop checks between callbacks, so no callback runs on a context that is going
+down), builds the node, spins until the flag, a shutdown from outside or the
+node's own ``exit_code``, then ``close()`` (timers, subscriptions and services
+stop), ``destroy_node()`` and ``rclpy.try_shutdown()``. A ``ValueError`` from
+*building* the node (a bad parameter or file) prints ``<node>: <reason>`` and
+exits with status 2; an exception inside a callback keeps its traceback.
+
+``entry`` wraps a node's ``main`` for its console script: once ``main`` has
+returned and the output is flushed, the process ends at once (``os._exit``),
+so stopping never waits for interpreter teardown (unloading numba, llvmlite
+and DDS took seconds on a loaded machine).
 """
 
 import os
+import signal
 import sys
+import threading
+import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def loop_executor():
@@ -28,33 +42,77 @@ def loop_executor():
     return EventsExecutor()
 
 
-def run(node_factory, args=None, executor_factory=loop_executor, name='node'):
+def install_stop_handlers():
+    """SIGINT/SIGTERM set the returned event instead of raising wherever the code is."""
+    stop = threading.Event()
+
+    def handler(signum, frame):
+        stop.set()
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, handler)
+    return stop
+
+
+def run(node_factory, args=None, executor_factory=loop_executor, name='node',
+        startup_errors=(ValueError,)):
     """Build the node with ``node_factory()`` and spin it; return the exit status.
 
-    A node may end the spin itself by setting ``node.exit_code`` (not None).
+    A node may end the spin itself by setting ``node.exit_code`` (not None); it
+    may define ``finish(executor)`` (last messages out after its own exit),
+    ``drain(executor)`` (what is still in flight after a stop signal) and ``close()``.
+    ``startup_errors`` raised while building the node are printed as one line.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = install_stop_handlers()
     node = None
+    executor = None
     status = 0
     try:
-        node = node_factory()
+        try:
+            node = node_factory()
+        except startup_errors as exc:
+            print(f'{name}: {exc}', file=sys.stderr)
+            return 2
         executor = executor_factory()
         executor.add_node(node)
-        while rclpy.ok() and getattr(node, 'exit_code', None) is None:
-            executor.spin_once(timeout_sec=0.2)
+        while (not stop.is_set() and rclpy.ok()
+               and getattr(node, 'exit_code', None) is None):
+            executor.spin_once(timeout_sec=0.1)
         if getattr(node, 'exit_code', None) is not None:
             status = int(node.exit_code)
             if hasattr(node, 'finish'):
                 node.finish(executor)
+        elif stop.is_set() and rclpy.ok() and hasattr(node, 'drain'):
+            node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
-        print(f'{name}: {exc}', file=sys.stderr)
-        status = 2
     finally:
         if node is not None:
             if hasattr(node, 'close'):
                 node.close()
+            if executor is not None:
+                executor.remove_node(node)
+                if hasattr(executor, 'shutdown'):
+                    executor.shutdown(timeout_sec=2.0)
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def entry(main):
+    """The console-script form of ``main``: run it, flush, end the process at once."""
+    def console():
+        try:
+            status = main()
+        except SystemExit as exc:
+            status = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # noqa: BLE001 - printed like the interpreter would, then exit
+            traceback.print_exc()
+            status = 1
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(int(status or 0))
+    console.__doc__ = main.__doc__
+    return console

@@ -8,5 +8,7 @@ float64[] elevation
 # kp in 1/s^2, kd in 1/s.
 float64[6] kp
 float64[6] kd
+# Integral gains per DOF, 1/s^3 (0: the seed's PD computed torque).
+float64[6] ki
 # Body-fixed point whose error the controller regulates, base_link_frd, m.
 geometry_msgs/Point tracking_point

@@ -12,3 +12,6 @@ float64 saturation
 float64 objective
 # True when the simulation diverged (the objective then carries a penalty).
 bool diverged
+# Tracking RMS of the body origin and of the bow point against the desired pose, m.
+float64 rms_origin
+float64 rms_bow

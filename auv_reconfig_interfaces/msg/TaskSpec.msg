@@ -8,6 +8,9 @@ string kind
 float64 duration
 # Control (and simulation) step in s.
 float64 dt
+# Time into the task the request starts from, s (0: its beginning): the rest of a task
+# already under way, e.g. after a thruster fault.
+float64 start_time
 
 # transit: straight line from start to goal with a smooth speed profile,
 # heading along the track. station_keeping: goal is the hold point.

@@ -19,7 +19,7 @@ quadratic_damping: [141.0, 217.0, 190.0, 1.19, 0.47, 1.5]
 allocation_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 bow: [0.23, 0.0, 0.0]             # m, the front camera
 control:
-  integral_limit: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3]   # m/s^2, rad/s^2
+  integral_limit: [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]   # m/s^2, rad/s^2
 # Identified coefficients (von Benzon et al.) with the spread typical of such fits (assumed).
 uncertainty:
   added_mass: 0.2

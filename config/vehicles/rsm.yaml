@@ -20,9 +20,12 @@ linear_damping: [5.0, 15.0, 20.0, 2.0, 8.0, 8.0]    # -X_u, -Y_v, -Z_w (N s/m), 
 quadratic_damping: [24.0, 120.0, 150.0, 1.0, 15.0, 15.0]  # 0.5 rho Cd A per DOF, kg/m (kg m^2 rotational)
 bow: [0.75, 0.0, 0.0]             # m, the nose (camera): its tracking error is reported too
 control:
-  # Bound of the integral action's acceleration (m/s^2 surge..heave, rad/s^2 roll..yaw):
-  # room for a 0.2 m/s current-estimate error or a 30 % damping mismatch, not for windup.
-  integral_limit: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]
+  # Bound of the integral action's acceleration (m/s^2 surge..heave, rad/s^2 roll..yaw),
+  # against windup on what the thrusters cannot reach. Sized for the worst the
+  # uncertainty block allows: the Munk yaw moment (Y_vdot - X_udot) u v of a 0.1 m/s
+  # unknown cross current at 0.7 m/s is 3.4 N m, 0.3 rad/s^2 on this hull; a 0.2 rad/s^2
+  # bound left a 3 deg heading error (measured).
+  integral_limit: [0.3, 0.3, 0.3, 1.0, 1.0, 1.0]
 # How far the real vehicle may be from this model (the truth the plant integrates):
 # assumed, as the model itself: identified coefficients of small AUVs scatter by
 # 10-30 % (added mass, damping), a DVL-based current estimate by ~0.1 m/s.
@@ -31,7 +34,7 @@ uncertainty:
   linear_damping: 0.2
   quadratic_damping: 0.2
   mass: 0.05                      # ± relative, mass and inertia (trim kept)
-  thrust_coefficient: 0.1         # ± relative, each thruster
+  thrust_coefficient: 0.05        # ± relative, each thruster (a calibrated thrust map)
   current_error: [0.1, 0.1, 0.0]  # m/s, ± north, east, down
   sensor_noise:                   # σ at the control rate: USBL/DVL-aided INS class
     position: 0.01                # m

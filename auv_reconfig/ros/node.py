@@ -1,0 +1,82 @@
+"""The base of every suite node: sim time by default, publications counted, a clean close.
+
+* Time: the simulator publishes ``/clock``; every other node runs on it.
+  ``use_sim_time`` is therefore true unless a parameter file or the command
+  line says otherwise (the simulator, which owns time, sets it false).
+* Counting: every publisher counts what it sent, per topic (``published``);
+  with the ``counts_file`` parameter set the counts are written there as JSON
+  when the node closes, so a test (or a user) can compare them with a bag.
+* Closing: ``close()`` cancels timers and destroys subscriptions and services
+  before the context goes down, so no callback runs on a dying context.
+"""
+
+import json
+from collections import Counter
+from pathlib import Path
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+class _CountingPublisher:
+    """A publisher that counts what it publishes (every other attribute is the publisher's)."""
+
+    def __init__(self, publisher, counts):
+        self._publisher = publisher
+        self._counts = counts
+        self._topic = publisher.topic_name
+
+    def publish(self, msg):
+        """Publish ``msg`` and count it."""
+        self._publisher.publish(msg)
+        self._counts[self._topic] += 1
+
+    def __getattr__(self, name):
+        return getattr(self._publisher, name)
+
+
+class SuiteNode(Node):
+    """A node of the suite (see module docstring). ``sim_time`` is the default of use_sim_time."""
+
+    def __init__(self, name, sim_time=True, **kwargs):
+        self.published = Counter()
+        super().__init__(name, **kwargs)  # (its own /parameter_events publisher is not counted)
+        if 'use_sim_time' not in self._parameter_overrides and sim_time != self.get_parameter(
+                'use_sim_time').value:
+            self.set_parameters([Parameter('use_sim_time', value=sim_time)])
+        self.declare_parameter('counts_file', '', ParameterDescriptor(
+            description='JSON file for the number of messages this node published per topic '
+            '(written when it closes; empty: none)', read_only=True))
+        self._closed = False
+        self._counting = True
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        """A publisher whose messages are counted in ``published``."""
+        pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        if not getattr(self, '_counting', False):
+            return pub
+        return _CountingPublisher(pub, self.published)
+
+    def write_counts(self):
+        """Write ``published`` to the ``counts_file`` parameter's file (when set)."""
+        path = self.get_parameter('counts_file').value
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(f'{path}.tmp')
+            tmp.write_text(json.dumps(dict(self.published), indent=2, sort_keys=True))
+            tmp.replace(path)
+
+    def close(self):
+        """Stop every timer, subscription and service (idempotent); then write the counts."""
+        if self._closed:
+            return
+        self._closed = True
+        for timer in list(self.timers):
+            timer.cancel()
+            self.destroy_timer(timer)
+        for sub in list(self.subscriptions):
+            self.destroy_subscription(sub)
+        for srv in list(self.services):
+            self.destroy_service(srv)
+        self.write_counts()

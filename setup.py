@@ -40,6 +40,9 @@ setup(
         share('config/vehicles', 'config/vehicles/*.yaml'),
         share('config/missions', 'config/missions/*.yaml'),
         share('launch', 'launch/*.py'),
+        # On PATH after sourcing the install (the console scripts live in lib/<pkg>,
+        # where ros2 run looks, and are not).
+        ('bin', ['scripts/auv-reconfig']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

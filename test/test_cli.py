@@ -90,13 +90,29 @@ def test_configuration_for_another_vehicle_is_refused(tmp_path):
         load_configuration_file(path, load_vehicle(RSM))
 
 
-def test_results_report_compares_the_three_searches(tmp_path):
-    proc = _cli("results", "--seeds", 2, "--population", 8, "--generations", 2,
-                "--output-dir", tmp_path)
+def test_results_study_writes_the_report_and_the_json(tmp_path):
+    """The study at a tiny budget: every design and search, both files, the JSON's fields."""
+    import json
+
+    proc = _cli("results", "--seeds", 1, "--compare-seeds", 2, "--population", 8,
+                "--generations", 2, "--ensemble", 2, "--draws", 2, "--output-dir", tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     text = (tmp_path / "reconfiguration.md").read_text()
-    for name in ("transit", "survey", "hub_hover", "GA", "random search", "CMA-ES",
-                 "beats the fixed one on 3 of 3 tasks"):
-        assert name in text
+    for name in ("transit", "survey", "hub_hover", "GA", "random", "CMA-ES", "DE",
+                 "best static configuration", "Mann-Whitney", "In plain words",
+                 "Per-task reconfiguration against the best static design"):
+        assert name in text, name
+    res = json.loads((tmp_path / "reconfiguration.json").read_text())
+    for task in ("transit", "survey", "hub_hover"):
+        designs = res["designs"][task]
+        assert set(designs) >= {"rsm_fixed", "fixed_angles_tuned", "vectored_hand",
+                                "static_mission", "reconfigured_nominal",
+                                "reconfigured_robust"}
+        for row in designs.values():
+            assert {"nominal_rms", "test_mean_rms", "test_worst_rms", "nominal_energy",
+                    "objective", "lost_control"} <= set(row)
+            assert row["test_worst_rms"] >= row["test_mean_rms"] > 0
+        assert set(res["comparison"][task]["values"]) == {"GA", "CMA-ES", "DE", "random"}
+    assert set(res["mission_energy"]) >= {"static_mission", "reconfigured_robust"}
     png = (tmp_path / "convergence.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

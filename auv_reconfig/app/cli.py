@@ -5,6 +5,7 @@ user can cause print one line and exit with status 2, never a traceback.
 """
 
 import importlib
+import os
 import sys
 
 COMMANDS = {
@@ -17,6 +18,7 @@ COMMANDS = {
     "mission": ("auv_reconfig.app.mission", "run the mission across the separate node "
                 "processes, recorded"),
     "report": ("auv_reconfig.app.report", "print metrics and plot a recorded bag"),
+    "bag": ("auv_reconfig.app.bag", "repair a bag cut short by a crash, or list one"),
 }
 
 
@@ -29,6 +31,15 @@ def _usage():
 
 def main(argv=None):
     """Dispatch to a subcommand; return the process exit status."""
+    try:
+        return _dispatch(argv)
+    except BrokenPipeError:
+        # Output piped into a reader that stopped (| head): quiet, as Unix tools are.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+
+
+def _dispatch(argv):
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())

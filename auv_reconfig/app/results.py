@@ -1,16 +1,30 @@
-"""``auv-reconfig results``: the evidence that per-task reconfiguration works.
+"""``auv-reconfig results``: what per-task reconfiguration buys, measured honestly.
 
-Writes ``results/reconfiguration.md`` and ``results/convergence.png`` from a run
-it performs now:
+Writes ``results/reconfiguration.md``, ``results/reconfiguration.json`` and
+``results/convergence.png`` from a run it performs now:
 
-1. For each task of the default mission, the GA's configuration against the
-   fixed RSM design: tracking RMS, energy, objective and the margins.
-2. GA against uniform random search and CMA-ES at an equal evaluation budget
-   (population × generations evaluations each), mean ± std of the best
-   objective over several seeds, all from the same warm start and with the same
-   objective and rollout.
+1. Designs per task, each scored on the nominal model and on a test set of
+   plants no search saw (every corner of the vehicle's uncertainty block plus
+   uniform random draws with sensor noise, from their own seed):
+   the seed's fixed design (``rsm_fixed``, PD computed torque), the same
+   angles with gains, integral gains and tracking point optimised (robust GA),
+   the hand-picked ``vectored_hand``, the best single static configuration for
+   the whole mission (robust GA on the sum of the task objectives, the same
+   total budget), and per-task reconfiguration by the nominal GA (K = 1) and by
+   the robust GA (K plants, scenario augmentation, validation on the corners).
+   Every GA design is the best of ``--seeds`` restarts by the method's own
+   selection score (its plants plus the corners: never the test set).
+2. Mission energy per design, and the per-task gain over the best static
+   design in objective and energy.
+3. Search strategies at an equal number of evaluations on the robust objective
+   (the same plants for all, per seed): the GA, CMA-ES at its default
+   population with IPOP restarts, scipy's differential evolution at its
+   defaults and random search; means, spreads over ``--compare-seeds`` seeds
+   and two-sided Mann-Whitney p-values, and a plain statement of who wins.
 """
 
+import dataclasses
+import json
 import os
 import platform
 import sys
@@ -18,16 +32,293 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import mannwhitneyu
 
 from auv_reconfig.app.common import DEFAULT_MISSION, Parser, bounded, budget_type, run_command
+from auv_reconfig.core.designs import (
+    config_summary,
+    gains_only,
+    optimize_static,
+    score_design,
+    test_set,
+)
 from auv_reconfig.core.mission import load_mission
-from auv_reconfig.core.optimizer import OptimizerSettings, optimize
-from auv_reconfig.core.search import cmaes_search, random_search
+from auv_reconfig.core.optimizer import OptimizerSettings, Scorer, optimize
+from auv_reconfig.core.search import cmaes_search, de_search, random_search
+from auv_reconfig.core.uncertainty import Ensemble, corners
+
+SELECT_SEED = 515151  # plants the restarts are compared on (with the corners)
+DESIGNS = (
+    ("rsm_fixed", "fixed design (the seed's), PD"),
+    ("fixed_angles_tuned", "fixed angles, gains tuned (robust GA)"),
+    ("vectored_hand", "hand-picked vectored layout"),
+    ("static_mission", "best static configuration for the mission (robust GA)"),
+    ("reconfigured_nominal", "per-task reconfiguration, nominal GA (K = 1)"),
+    ("reconfigured_robust", "per-task reconfiguration, robust GA"),
+)
+SEARCHES = ("GA", "CMA-ES", "DE", "random")
+
+
+def _selector(vehicle, settings):
+    """The restarts' common selection plants: K draws plus every corner (not the test set)."""
+    draws = Ensemble.draw(vehicle, settings.ensemble, SELECT_SEED, settings.sampling)
+    return Ensemble.of((*draws.members, *corners(vehicle.uncertainty, vehicle.thrusters.n)),
+                       vehicle.uncertainty.sensor_noise)
+
+
+def _best_of(runs, score):
+    """The run whose configuration scores lowest."""
+    values = [score(r.best) for r in runs]
+    return runs[int(np.argmin(values))], values
+
+
+def _robust_score(vehicle, task, settings, selector):
+    s = Scorer(vehicle, task, settings, ensemble=selector)
+    return lambda config: s.ensemble_fitness(config.to_vector()[None])[0].objective
+
+
+def _nominal_score(vehicle, task, settings):
+    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
+    return lambda config: s.fitness(config.to_vector()[None])[0].objective
+
+
+def _compare(vehicle, task, start, settings, seeds, log):
+    """Best robust objective per search and seed at equal evaluations; traces."""
+    budget = settings.population * settings.generations
+    plain = dataclasses.replace(settings, validate="none", adversarial=0)
+    values = {k: [] for k in SEARCHES}
+    traces = {k: [] for k in SEARCHES}
+    for seed in range(seeds):
+        s = dataclasses.replace(plain, seed=seed)
+        ga = optimize(vehicle, task, start, s)
+        values["GA"].append(min(ga.history))
+        traces["GA"].append(np.repeat(ga.history, settings.population)[:budget])
+        for name, fn in (("CMA-ES", cmaes_search), ("DE", de_search)):
+            best, trace = fn(vehicle, task, start, budget, seed=seed, settings=s)
+            values[name].append(best)
+            traces[name].append(trace)
+        best, trace = random_search(vehicle, task, start, budget, settings.population,
+                                    seed=seed, settings=s)
+        values["random"].append(best)
+        traces["random"].append(trace)
+        log(f"{task.name} seed {seed}: " + "  ".join(f"{k} {values[k][-1]:.3f}"
+                                                     for k in SEARCHES))
+    return values, traces
+
+
+def _verdict(values):
+    """Mann-Whitney p-values of the GA against each other search and who wins."""
+    out = {}
+    ga = np.asarray(values["GA"])
+    for name in SEARCHES[1:]:
+        other = np.asarray(values[name])
+        p = float(mannwhitneyu(ga, other, alternative="two-sided").pvalue) \
+            if len(ga) > 1 else float("nan")
+        if p < 0.05:
+            winner = "GA" if np.median(ga) < np.median(other) else name
+        else:
+            winner = "tie (no significant difference)"
+        out[name] = {"p": p, "winner": winner}
+    return out
+
+
+def study(args, log=print):
+    """Run everything; return the JSON-ready results."""
+    mission = load_mission(args.mission)
+    vehicle = mission.vehicle
+    tasks = [t for t in mission.tasks if not args.tasks or t.name in args.tasks]
+    robust = OptimizerSettings(population=args.population, generations=args.generations,
+                               ensemble=args.ensemble)
+    nominal = dataclasses.replace(robust, ensemble=1)
+    fixed = vehicle.baseline_configuration
+    selector = _selector(vehicle, robust)
+    tests = test_set(vehicle, args.draws)
+    designs = {t.name: {} for t in tasks}
+    runs = {t.name: {} for t in tasks}
+    for task in tasks:
+        d = designs[task.name]
+        d["rsm_fixed"] = fixed
+        if "vectored_hand" in vehicle.configurations:
+            d["vectored_hand"] = vehicle.configuration("vectored_hand")
+        score_r = _robust_score(vehicle, task, robust, selector)
+        seeds = range(args.seeds)
+        tuned, _ = _best_of([gains_only(vehicle, task, fixed, dataclasses.replace(robust,
+                                                                                  seed=s))
+                             for s in seeds], score_r)
+        d["fixed_angles_tuned"] = tuned.best.renamed(f"{task.name}_fixed_angles_tuned")
+        nom, _ = _best_of([optimize(vehicle, task, fixed, dataclasses.replace(nominal, seed=s))
+                           for s in seeds], _nominal_score(vehicle, task, nominal))
+        d["reconfigured_nominal"] = nom.best.renamed(f"{task.name}_nominal")
+        rob, _ = _best_of([optimize(vehicle, task, fixed, dataclasses.replace(robust, seed=s))
+                           for s in seeds], score_r)
+        d["reconfigured_robust"] = rob.best.renamed(f"{task.name}_robust")
+        runs[task.name] = {"nominal": nom, "robust": rob, "tuned": tuned}
+        log(f"{task.name}: designs found")
+    statics = [optimize_static(vehicle, tasks, fixed, dataclasses.replace(robust, seed=s))
+               for s in range(args.seeds)]
+
+    def static_score(config):
+        return sum(_robust_score(vehicle, t, robust, selector)(config) for t in tasks)
+
+    static, _ = _best_of(statics, static_score)
+    for task in tasks:
+        designs[task.name]["static_mission"] = static.best
+    log("static design found")
+
+    table = {}
+    for task in tasks:
+        table[task.name] = {}
+        for key, _ in DESIGNS:
+            if key in designs[task.name]:
+                row = score_design(vehicle, task, designs[task.name][key], robust, tests)
+                row["configuration"] = config_summary(designs[task.name][key])
+                table[task.name][key] = row
+    energy = {}
+    for key, _ in DESIGNS:
+        rows = [table[t.name][key] for t in tasks if key in table[t.name]]
+        if len(rows) == len(tasks):
+            energy[key] = {"nominal": sum(r["nominal_energy"] for r in rows),
+                           "test_mean": sum(r["test_mean_energy"] for r in rows)}
+    comparison = {}
+    for task in tasks:
+        values, traces = _compare(vehicle, task, fixed, robust, args.compare_seeds, log)
+        comparison[task.name] = {"values": values, "verdict": _verdict(values),
+                                 "traces": traces}
+    return {"mission": mission.name, "vehicle": vehicle.name, "tasks": [t.name for t in tasks],
+            "settings": {"population": args.population, "generations": args.generations,
+                         "ensemble": args.ensemble, "seeds": args.seeds,
+                         "compare_seeds": args.compare_seeds,
+                         "test_plants": tests.size,
+                         "uncertainty": dataclasses.asdict(vehicle.uncertainty)},
+            "designs": table, "mission_energy": energy, "comparison": comparison,
+            "meta": {"written": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                     "machine": f"{platform.machine()}, {os.cpu_count()} cores"}}
 
 
 def _mean_std(values):
-    values = np.asarray(values, dtype=float)
-    return f"{values.mean():.3f} ± {values.std(ddof=1) if len(values) > 1 else 0.0:.3f}"
+    v = np.asarray(values, dtype=float)
+    return f"{v.mean():.3f} ± {v.std(ddof=1) if v.size > 1 else 0.0:.3f}"
+
+
+def _pct(new, old):
+    return (new - old) / old if old else float("nan")
+
+
+def markdown(res, wall):
+    """The study's text."""
+    s = res["settings"]
+    tasks = res["tasks"]
+    lines = [
+        "# What per-task reconfiguration buys, measured on plants unlike the model",
+        "",
+        f"Mission `{res['mission']}`, vehicle `{res['vehicle']}`; written by `auv-reconfig "
+        f"results` on {res['meta']['written']} ({res['meta']['machine']}), {wall:.0f} s. "
+        f"GA: population {s['population']}, {s['generations']} generations; robust scoring "
+        f"on K = {s['ensemble']} plants (Latin hypercube over the uncertainty block, worst "
+        "corners added at 2/3 of the run, the answer checked on every corner); every GA "
+        f"design is the best of {s['seeds']} restarts.",
+        "",
+        "Test set: every corner of the vehicle's uncertainty block plus random draws with "
+        f"sensor noise, {s['test_plants']} plants no search saw. Uncertainty block: "
+        + ", ".join(f"{k} ±{v}" for k, v in s["uncertainty"].items()
+                    if k in ("added_mass", "linear_damping", "quadratic_damping", "mass",
+                             "thrust_coefficient"))
+        + f", current-estimate error ±{s['uncertainty']['current_error']} m/s.",
+        "Lost control: diverged, RMS > 0.1 m, > 50 % of steps saturated, or |roll|, "
+        "|pitch| > 30°. RMS at the tracking point; bow: the nose's error.",
+        "",
+    ]
+    for task in tasks:
+        lines += [f"## {task}", "",
+                  "| design | nominal rms cm | nominal energy J | objective | test mean rms cm "
+                  "| test worst rms cm | test worst bow cm | lost (of plants) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for key, label in DESIGNS:
+            r = res["designs"][task].get(key)
+            if r is None:
+                continue
+            lines.append(f"| {label} | {100 * r['nominal_rms']:.2f} | {r['nominal_energy']:.0f} | "
+                         f"{r['objective']:.3f} | {100 * r['test_mean_rms']:.2f} | "
+                         f"{100 * r['test_worst_rms']:.2f} | {100 * r['test_worst_rms_bow']:.2f}"
+                         f" | {r['lost']} of {r['test_plants']} |")
+        lines.append("")
+    e = res["mission_energy"]
+    lines += ["## Mission energy", "", "| design | nominal J | mean over the test set J |",
+              "|---|---|---|"]
+    for key, label in DESIGNS:
+        if key in e:
+            lines.append(f"| {label} | {e[key]['nominal']:.0f} | {e[key]['test_mean']:.0f} |")
+    lines.append("")
+    if "static_mission" in e and "reconfigured_robust" in e:
+        st, rc = e["static_mission"], e["reconfigured_robust"]
+        objs = [(res["designs"][t]["static_mission"]["objective"],
+                 res["designs"][t]["reconfigured_robust"]["objective"]) for t in tasks]
+        o_static, o_rec = sum(a for a, _ in objs), sum(b for _, b in objs)
+        worst = max(res["designs"][t]["reconfigured_robust"]["test_worst_rms"] for t in tasks)
+        lost = sum(res["designs"][t]["reconfigured_robust"]["lost"] for t in tasks)
+        lines += [
+            "**Per-task reconfiguration against the best static design** (both robust GA, "
+            "same budget): summed nominal objective "
+            f"{o_static:.3f} → {o_rec:.3f} ({_pct(o_rec, o_static):+.0%}), mission energy "
+            f"{st['nominal']:.0f} J → {rc['nominal']:.0f} J "
+            f"({_pct(rc['nominal'], st['nominal']):+.0%}) "
+            f"nominal and {st['test_mean']:.0f} J → {rc['test_mean']:.0f} J "
+            f"({_pct(rc['test_mean'], st['test_mean']):+.0%}) over the test set. The robust "
+            f"per-task configurations' worst test RMS is {100 * worst:.2f} cm, control lost "
+            f"on {lost} test plants.", ""]
+    lines += ["## Search strategies at an equal number of evaluations", "",
+              f"Best robust objective after {s['population'] * s['generations']} evaluations, "
+              f"mean ± std over {s['compare_seeds']} seeds (lower is better); p: two-sided "
+              "Mann-Whitney U of the GA against each.", "",
+              "| task | GA | CMA-ES (default λ, IPOP) | DE (scipy defaults) | random | verdict |",
+              "|---|---|---|---|---|---|"]
+    wins = {}
+    for task in tasks:
+        c = res["comparison"][task]
+        cells = [_mean_std(c["values"][k]) for k in SEARCHES]
+        verdict = "; ".join(f"vs {k}: {v['winner']} (p = {v['p']:.2g})"
+                            for k, v in c["verdict"].items())
+        for k, v in c["verdict"].items():
+            wins.setdefault(k, []).append(v["winner"])
+        lines.append(f"| {task} | " + " | ".join(cells) + f" | {verdict} |")
+    lines.append("")
+    plain = []
+    for k, w in wins.items():
+        ga = sum(x == "GA" for x in w)
+        other = sum(x == k for x in w)
+        ties = len(w) - ga - other
+        plain.append(f"against {k} the GA wins {ga}, loses {other} and ties {ties} of "
+                     f"{len(w)} tasks")
+    lines += ["In plain words: " + "; ".join(plain) + ".", "",
+              "![convergence](convergence.png)", ""]
+    return "\n".join(lines)
+
+
+def _plot(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = res["tasks"]
+    budget = res["settings"]["population"] * res["settings"]["generations"]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4), squeeze=False)
+    evals = np.arange(1, budget + 1)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for label, runs in res["comparison"][task]["traces"].items():
+            runs = np.array([np.pad(np.asarray(r), (0, max(0, budget - len(r))), mode="edge")
+                             [:budget] for r in runs])
+            ax.plot(evals, np.median(runs, axis=0), label=label)
+            ax.fill_between(evals, runs.min(axis=0), runs.max(axis=0), alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_title(task)
+        ax.set_xlabel("evaluations")
+        ax.set_ylabel("best robust objective (median, min-max over seeds)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def results(argv):
@@ -35,126 +326,32 @@ def results(argv):
     p = Parser(prog="auv-reconfig results", description=__doc__.splitlines()[0])
     p.add_argument("--mission", default=DEFAULT_MISSION)
     p.add_argument("--output-dir", default="results")
-    p.add_argument("--seeds", type=bounded(int, 1, 100), default=5)
+    p.add_argument("--seeds", type=bounded(int, 1, 20), default=3,
+                   help="GA restarts per design (the best by its own selection score)")
+    p.add_argument("--compare-seeds", type=bounded(int, 1, 100), default=5,
+                   help="seeds of the search-strategy comparison")
     p.add_argument("--population", type=budget_type("population"), default=64)
     p.add_argument("--generations", type=budget_type("generations"), default=40)
+    p.add_argument("--ensemble", type=budget_type("ensemble"), default=8)
+    p.add_argument("--draws", type=bounded(int, 0, 1000), default=32,
+                   help="random plants in the test set besides the corners")
+    p.add_argument("--tasks", nargs="*", default=None, help="only these tasks")
     args = p.parse_args(argv)
-    mission = load_mission(args.mission)
-    vehicle = mission.vehicle
-    fixed = vehicle.baseline_configuration
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    budget = args.population * args.generations
-    t_start = time.perf_counter()
-
-    per_task = []
-    study = {}
-    for task in mission.tasks:
-        ga, rnd, cma_, traces = [], [], [], {"GA": [], "random": [], "CMA-ES": []}
-        best_run = None
-        for seed in range(args.seeds):
-            settings = OptimizerSettings(population=args.population,
-                                         generations=args.generations, seed=seed)
-            res = optimize(vehicle, task, fixed, settings)
-            ga.append(res.best_fitness.objective)
-            gens = np.repeat(res.history, args.population)[:budget]
-            traces["GA"].append(gens)
-            if best_run is None or res.best_fitness.objective < best_run.best_fitness.objective:
-                best_run = res
-            b, tr = random_search(vehicle, task, fixed, budget, args.population, seed=seed)
-            rnd.append(b)
-            traces["random"].append(tr)
-            b, tr = cmaes_search(vehicle, task, fixed, budget, seed=seed)
-            cma_.append(b)
-            traces["CMA-ES"].append(tr)
-            print(f"{task.name} seed {seed}: GA {ga[-1]:.3f}  random {rnd[-1]:.3f}  "
-                  f"CMA-ES {cma_[-1]:.3f}", flush=True)
-        per_task.append((task, best_run))
-        study[task.name] = (ga, rnd, cma_, traces)
-
-    lines = [
-        "# Per-task reconfiguration against the fixed design",
-        "",
-        f"Mission `{mission.name}` ({Path(args.mission).name}), vehicle `{vehicle.name}`; "
-        f"written by `auv-reconfig results` on "
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} ({platform.machine()}, "
-        f"{os.cpu_count()} cores), {time.perf_counter() - t_start:.0f} s.",
-        "",
-        "Objective J = rms / 0.1 m + 0.5 · mean power / 100 W + penalties (lower is better; "
-        "see `core/optimizer.py`). Each task is flown from rest on its reference, with the "
-        "task's current. The GA result is the best of "
-        f"{args.seeds} seeds (population {args.population}, {args.generations} generations).",
-        "",
-        "## Optimised configuration vs the fixed RSM design",
-        "",
-        "| task | configuration | rms [m] | energy [J] | saturated | objective | "
-        "rms margin | energy margin | objective margin |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    beats = []
-    for task, res in per_task:
-        fb, fc = res.best_fitness, res.current_fitness
-        beats.append(fb.objective < fc.objective)
-        lines.append(f"| {task.name} | {fixed.name} (fixed) | {fc.rms:.3f} | {fc.energy:.0f} | "
-                     f"{fc.saturation:.1%} | {fc.objective:.3f} | | | |")
-        lines.append(
-            f"| {task.name} | GA | {fb.rms:.3f} | {fb.energy:.0f} | {fb.saturation:.1%} | "
-            f"{fb.objective:.3f} | {fc.rms / max(fb.rms, 1e-12):.1f}x lower | "
-            f"{(fb.energy - fc.energy) / fc.energy:+.0%} | "
-            f"{(fc.objective - fb.objective) / fc.objective:.1%} lower |")
-    lines += ["", "Chosen configurations (deg, gains, tracking point m):", ""]
-    for task, res in per_task:
-        b = res.best
-        lines.append(f"- **{task.name}**: azimuth {np.round(np.degrees(b.azimuth), 1).tolist()}"
-                     f", elevation {np.round(np.degrees(b.elevation), 1).tolist()}, "
-                     f"kp {np.round(b.kp, 2).tolist()}, kd {np.round(b.kd, 2).tolist()}, "
-                     f"r_p {np.round(b.tracking_point, 3).tolist()}")
-    lines += [
-        "",
-        f"The optimised configuration beats the fixed one on "
-        f"{sum(beats)} of {len(beats)} tasks.",
-        "",
-        f"## GA vs random search vs CMA-ES, {budget} evaluations each",
-        "",
-        f"Best objective found, mean ± std over {args.seeds} seeds (lower is better).",
-        "",
-        "| task | GA | random search | CMA-ES |",
-        "|---|---|---|---|",
-    ]
-    for name, (ga, rnd, cma_, _) in study.items():
-        lines.append(f"| {name} | {_mean_std(ga)} | {_mean_std(rnd)} | {_mean_std(cma_)} |")
-    lines += ["", "![convergence](convergence.png)", ""]
-    (out / "reconfiguration.md").write_text("\n".join(lines))
-    _plot(study, budget, out / "convergence.png")
-    print(f"wrote {out / 'reconfiguration.md'} and {out / 'convergence.png'}")
-    return 0 if all(beats) else 1
-
-
-def _plot(study, budget, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(study), figsize=(5 * len(study), 4), squeeze=False)
-    evals = np.arange(1, budget + 1)
-    for ax, (name, (_, _, _, traces)) in zip(axes[0], study.items(), strict=True):
-        for label, runs in traces.items():
-            runs = np.array([np.pad(r, (0, budget - len(r)), mode="edge")[:budget]
-                             for r in runs])
-            # Median line, band from the best to the worst seed (a ± std band is
-            # meaningless on a log axis when the spread exceeds the mean).
-            ax.plot(evals, np.median(runs, axis=0), label=label)
-            ax.fill_between(evals, runs.min(axis=0), runs.max(axis=0), alpha=0.2)
-        ax.set_yscale("log")
-        ax.set_title(name)
-        ax.set_xlabel("evaluations")
-        ax.set_ylabel("best objective J (median, min-max over seeds)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    t0 = time.perf_counter()
+    res = study(args, log=lambda line: print(line, flush=True))
+    wall = time.perf_counter() - t0
+    (out / "reconfiguration.md").write_text(markdown(res, wall))
+    _plot(res, out / "convergence.png")
+    slim = dict(res)
+    slim["comparison"] = {t: {k: v for k, v in c.items() if k != "traces"}
+                          for t, c in res["comparison"].items()}
+    slim["wall_time_s"] = wall
+    (out / "reconfiguration.json").write_text(json.dumps(slim, indent=2))
+    print(f"wrote {out / 'reconfiguration.md'}, {out / 'reconfiguration.json'} and "
+          f"{out / 'convergence.png'} ({wall:.0f} s)")
+    return 0
 
 
 def main(argv=None):

@@ -3,7 +3,11 @@
 How the reconfiguration is shown to beat the fixed design without ROS: every
 task is flown from rest on its reference; with ``--reconfigure`` the GA chooses
 a configuration per task starting from the one flown before, as the supervisor
-does.
+does. With ``--perturb`` every configuration is also flown on a truth plant
+that differs from the model the controller and the GA use (``seed=N`` draws one
+from the vehicle file's uncertainty block; or factors such as
+``added_mass=1.2,damping=0.8,current_error=0.1:0:0``), so the table shows what a
+configuration tuned on the model does on a vehicle that is not the model.
 """
 
 import dataclasses
@@ -15,6 +19,7 @@ from auv_reconfig.app.common import (
     Parser,
     Progress,
     add_budget,
+    bounded,
     deg,
     run_command,
     settings_from_args,
@@ -22,18 +27,23 @@ from auv_reconfig.app.common import (
 )
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.optimizer import evaluate, optimize
+from auv_reconfig.core.uncertainty import Ensemble, parse_perturbation
 
 
-def simulate_mission(mission, reconfigure=True, settings=None, progress=True, names=None):
-    """Fly every task in-process; rows of (task, configuration name, config, Fitness)."""
+def simulate_mission(mission, reconfigure=True, settings=None, progress=True, names=None,
+                     truth=None):
+    """Fly every task in-process; rows of (task, name, config, nominal Fitness, truth Fitness).
+
+    ``truth`` (a Perturbation) is the plant the configurations are also flown on
+    (None: only the nominal model; the last item is then None).
+    """
     vehicle = mission.vehicle
     names = names if names is not None else list(vehicle.configurations)
+    truth_set = None if truth is None else Ensemble.of([truth], vehicle.uncertainty.sensor_noise)
     rows = []
     current = vehicle.baseline_configuration
     for task in mission.tasks:
         configs = [vehicle.configuration(n) for n in names]
-        for config, fit in zip(configs, evaluate(vehicle, task, configs), strict=True):
-            rows.append((task, config.name, config, fit))
         if reconfigure:
             s = settings or dataclasses.replace(mission.budget, deadline=0.0)
             bar = Progress(s.generations, task.name, enabled=progress)
@@ -41,8 +51,13 @@ def simulate_mission(mission, reconfigure=True, settings=None, progress=True, na
                 result = optimize(vehicle, task, current, s, progress=bar)
             finally:
                 bar.close()
-            current = result.best
-            rows.append((task, "reconfigured (GA)", result.best, result.best_fitness))
+            current = result.best.renamed('reconfigured (GA)')
+            configs.append(current)
+        nominal = evaluate(vehicle, task, configs)
+        real = evaluate(vehicle, task, configs, ensemble=truth_set) if truth_set else \
+            [None] * len(configs)
+        for config, fit, tfit in zip(configs, nominal, real, strict=True):
+            rows.append((task, config.name, config, fit, tfit))
     return rows
 
 
@@ -56,23 +71,39 @@ def _simulate(argv):
                       help="optimise a configuration per task (default)")
     mode.add_argument("--fixed", action="store_true",
                       help="only the vehicle's named configurations, no optimisation")
+    p.add_argument("--perturb", metavar="SPEC",
+                   help="also fly a truth plant unlike the model: seed=N or factors, e.g. "
+                   "added_mass=1.2,damping=0.8,thrust=0.95,current_error=0.1:0:0[,noise]")
+    p.add_argument("--ensemble", type=bounded(int, 1, 64), default=None,
+                   help="truth plants per candidate in the GA's robust score (default: the "
+                   "mission's optimizer block, else 1 = nominal model only)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_budget(p)
     args = p.parse_args(argv)
     mission = load_mission(args.mission, vehicle_path=args.vehicle)
+    truth = parse_perturbation(args.perturb, mission.vehicle) if args.perturb else None
+    extra = {} if args.ensemble is None else {"ensemble": args.ensemble}
     t0 = time.perf_counter()
     rows = simulate_mission(mission, reconfigure=not args.fixed,
-                            settings=None if args.fixed else settings_from_args(args, mission),
-                            progress=not args.quiet)
+                            settings=None if args.fixed else settings_from_args(args, mission,
+                                                                                **extra),
+                            progress=not args.quiet, truth=truth)
     out = []
-    for task, name, config, fit in rows:
-        out.append([task.name, name, deg(config.azimuth), deg(config.elevation),
-                    f"{fit.rms:.3f}", f"{fit.energy:.0f}", f"{fit.saturation:.1%}",
-                    "yes" if fit.diverged else "no"])
+    for task, name, config, fit, tfit in rows:
+        line = [task.name, name, deg(config.azimuth), deg(config.elevation),
+                f"{fit.rms:.3f}", f"{fit.energy:.0f}", f"{fit.saturation:.1%}",
+                "yes" if fit.diverged else "no"]
+        if tfit is not None:
+            line += [f"{tfit.rms:.3f}", f"{tfit.energy:.0f}", "yes" if tfit.lost else "no"]
+        out.append(line)
     print(f"mission {mission.name}, vehicle {mission.vehicle.name}, {len(mission.tasks)} tasks "
-          f"({time.perf_counter() - t0:.1f} s)")
-    print(table(["task", "configuration", "azimuth [deg]", "elevation [deg]", "rms [m]",
-                 "energy [J]", "saturated", "diverged"], out))
+          f"({time.perf_counter() - t0:.1f} s)" + ("" if truth is None else
+                                                    f"; truth: {truth.describe()}"))
+    head = ["task", "configuration", "azimuth [deg]", "elevation [deg]", "rms [m]",
+            "energy [J]", "saturated", "diverged"]
+    if truth is not None:
+        head += ["truth rms [m]", "truth energy [J]", "lost control"]
+    print(table(head, out))
     return 0
 
 

@@ -461,8 +461,9 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
     # Scenario augmentation: halfway, the worst corners of the block for the best so far
     # join the ensemble and the search goes on from its population on the wider set.
-    augment_at = settings.generations // 2 if (validating(settings, vehicle)
-                                              and settings.adversarial > 0) else -1
+    augment_at = (int(round(settings.generations * settings.augment_at))
+                  if validating(settings, vehicle) and settings.adversarial > 0 else -1)
+    earlier = []  # the elite of the phase before the augmentation (judged again at the end)
 
     archive_z, archive_f = [], []
     history = []
@@ -482,6 +483,8 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
             # from the current population, and judge the answer on this phase alone.
             algorithm = _algorithm(settings, problem, algorithm.pop.get("X"),
                                    settings.seed + 1, settings.generations - generation)
+            earlier = list(_elite(np.vstack(archive_z), np.vstack(archive_f)[:, 2],
+                                  settings.elite))
             archive_z, archive_f = [], []
             best_so_far, best_z, ise_limit = None, None, np.inf
         tg = time.perf_counter()
@@ -543,6 +546,8 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         # with validation the elite goes on to the wider set of plants.
         k = settings.elite if validating(settings, vehicle) else 1
         rows += list(space.full(_elite(all_z, all_f[:, 2], k)))
+        if earlier:
+            rows += list(space.full(np.array(earlier)))
     else:
         pareto, pareto_re = np.zeros((0, 2)), np.zeros((0, 2))
     rows = np.vstack(rows)

@@ -6,6 +6,7 @@ vehicle, mission or configuration file fails with one clear sentence, e.g.
 """
 
 import math
+import re
 from pathlib import Path
 
 import yaml
@@ -27,19 +28,60 @@ class ConfigError(ValueError):
 _MISSING = object()
 
 
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that refuses a key written twice and reads 1e-3 and 1.0e12 as numbers.
+
+    YAML 1.1 (PyYAML) takes ``1e-3`` (no dot) and ``1.0e12`` (no exponent sign) for
+    strings; people mean numbers, as YAML 1.2 reads them.
+    """
+
+
+_FLOAT = re.compile(r"""^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$""")
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+
+
+def _construct_mapping(loader, node, deep=False):
+    keys = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in keys:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"the key {key!r} is written twice (lines "
+                f"{keys[key] + 1} and {key_node.start_mark.line + 1})", key_node.start_mark)
+        keys[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def parse_yaml(text, source=""):
+    """YAML text -> data with this project's rules (duplicates refused, 1e-3 a number)."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or ""
+        why = f": {problem}" if "twice" in problem else ""
+        raise ConfigError(source, "file", f"is not valid YAML{at}{why}") from None
+
+
 def load_yaml(path):
     """Read a YAML file whose top level is a mapping; errors name the file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(path, "file", f"cannot be read ({exc.strerror or exc})") from None
+    if b"\x00" in raw[:8192]:
+        raise ConfigError(path, "file", "is a binary file, not YAML text")
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(path, "file", f"is not valid YAML{at}") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, "file", f"is not UTF-8 text (byte 0x{raw[exc.start]:02x} at "
+                          f"offset {exc.start})") from None
+    data = parse_yaml(text, path)
     if not isinstance(data, dict):
         raise ConfigError(path, "file", "top level must be a mapping", type(data).__name__, True)
     return data

@@ -52,8 +52,9 @@ class OptimizerSettings:
     the search found are scored again on its K plants plus every corner of the
     uncertainty block, and the answer is the best of them on that wider set
     (the search samples the block; the answer must hold on all of it).
-    ``adversarial``: halfway through the generations, this many corners on
-    which the best candidate does worst join the ensemble (0: none).
+    ``adversarial``: at the fraction ``augment_at`` of the generations, this
+    many corners on which the best candidate does worst join the ensemble (0:
+    none); the earlier phase's elite is judged with the later one's at the end.
     Raises ValueError naming the field on a bad value.
     """
 
@@ -71,6 +72,7 @@ class OptimizerSettings:
     validate: str = "corners"
     elite: int = 16
     adversarial: int = 4
+    augment_at: float = 0.67
 
     def __post_init__(self):
         for name in BUDGET_LIMITS:
@@ -92,6 +94,8 @@ class OptimizerSettings:
         if self.validate not in VALIDATION:
             raise ValueError(f"validate: must be one of {', '.join(VALIDATION)}, got "
                              f"{self.validate!r}")
+        if not (_num(self.augment_at) and 0.0 < self.augment_at < 1.0):
+            raise ValueError(f"augment_at: must be a fraction in (0, 1), got {self.augment_at!r}")
         for name, hi in (("elite", 1000), ("adversarial", 64)):
             v = getattr(self, name)
             lo = 1 if name == "elite" else 0

@@ -32,7 +32,11 @@ tasks:
     turns: 1.0
     depth_change: 2.0
     start_angle_deg: 180.0
-    speed: 0.5
+    # 0.4 m/s leaves the RSM thrust margin for its uncertainty block: at 0.5 m/s, sideways
+    # around the circle, the worst corners (damping +20 %, thrust -5 %, a 0.14 m/s unknown
+    # cross current) saturate 20-24 % of steps for any configuration (a GA scored on all
+    # 128 corners still tracked 9.6 cm worst); at 0.4 m/s the robust GA holds < 2.5 cm.
+    speed: 0.4
     current: [0.1, 0.1, 0.0]
   - name: hub_hover
     kind: station_keeping

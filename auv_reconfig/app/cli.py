@@ -19,6 +19,8 @@ COMMANDS = {
                 "processes, recorded"),
     "report": ("auv_reconfig.app.report", "print metrics and plot a recorded bag"),
     "bag": ("auv_reconfig.app.bag", "repair a bag cut short by a crash, or list one"),
+    "faults": ("auv_reconfig.app.faults", "write results/fault_recovery.md: a thruster dies "
+               "mid-survey"),
 }
 
 

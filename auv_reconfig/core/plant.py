@@ -394,6 +394,7 @@ class NodeChain:
         self.metrics = TaskMetrics(vehicle, task.dt)
         self.detections = []  # (step, index, fault)
         self.last_command = None  # the thrust command of the last step, N
+        self.last = None  # (true error, thrust at the step's start, saturated) of the last step
         self.k = 0
 
     def apply(self, config):
@@ -425,8 +426,9 @@ class NodeChain:
         result = self.allocator.solve(tau)
         if self.k == 0 and self._thrust_at_command:
             p.x[12:] = p.efficiency * result.thrust
-        self.metrics.add(tracking_error(p.x[:6], cfg.tracking_point, ref_p), p.x[12:],
-                         result.saturated)
+        error = tracking_error(p.x[:6], cfg.tracking_point, ref_p)
+        self.last = (error, p.x[12:].copy(), result.saturated)  # what the metrics added
+        self.metrics.add(*self.last)
         self.w = self.law.integrate(self.w, e, cfg.ki, self.task.dt, result.saturated)
         p.step(result.thrust)
         self.last_command = result.thrust

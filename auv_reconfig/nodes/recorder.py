@@ -191,8 +191,9 @@ class Recorder(SuiteNode):
         self._subs[name] = (sub, type_name, key)
 
     def _discover(self):
+        own = self.resolve_topic_name(names.RECORDER_STATUS)  # its own status: not a record
         for name, types in self.get_topic_names_and_types():
-            if name in _IGNORED or not types:
+            if name in _IGNORED or name == own or not types:
                 continue
             if name not in self._wanted and not self._record_all:
                 continue

@@ -1,0 +1,125 @@
+"""``auv-reconfig faults``: a thruster dies mid-survey; what each answer gives back.
+
+Writes ``results/fault_recovery.md`` and ``results/fault_recovery.json``: for each
+RSM thruster failing in the middle of the survey, and for one BlueROV2 Heavy
+thruster, the tracking RMS over the rest of the task with no reaction, with
+re-allocation only, and with re-allocation plus re-optimisation of the rest of
+the task over the healthy thrusters (``core.recovery``), with the time from the
+fault to its detection and to the new configuration. The survey is flown with
+the robust per-task configuration the GA finds for it (the Heavy: its stock
+frame, fixed thrusters, so its re-optimisation tunes gains and tracking point).
+"""
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from auv_reconfig.app.common import DEFAULT_MISSION, REPO, Parser, budget_type, run_command
+from auv_reconfig.core.mission import load_mission
+from auv_reconfig.core.optimizer import OptimizerSettings, optimize
+from auv_reconfig.core.recovery import STRATEGIES, healthy_reference, recovery_table
+
+HEAVY = REPO / "config" / "vehicles" / "bluerov2_heavy.yaml"
+LABELS = {"none": "no reaction", "reallocate": "re-allocation",
+          "reoptimise": "re-allocation + re-optimisation"}
+
+
+def _section(name, vehicle, task, config, settings, thrusters, rtf, log):
+    log(f"{name}: flying {task.name} with {config.name}")
+    base = healthy_reference(vehicle, task, config)
+    rows = recovery_table(vehicle, task, config, thrusters, settings=settings,
+                          real_time_factor=rtf)
+    for r in rows:
+        log(f"  {r['thruster']:<16} {r['strategy']:<11} rest rms {100 * r['rms_rest']:.2f} cm")
+    return {"vehicle": vehicle.name, "task": task.name, "configuration": config.name,
+            "healthy_rms_rest": base, "rows": rows}
+
+
+def _fmt(v, spec, scale=1.0):
+    return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else \
+        format(v * scale, spec)
+
+
+def markdown(res, wall):
+    """The study's text."""
+    s = res["settings"]
+    lines = ["# A thruster dies in the middle of the survey", "",
+             f"Written by `auv-reconfig faults` on {res['written']}, {wall:.0f} s. The fault "
+             "(a dead thruster) comes at half the task; the rest of the task is scored. "
+             "Detection works from the thruster feedback only (commanded vs measured "
+             "thrust). Re-optimisation: robust GA, population "
+             f"{s['population']}, {s['generations']} generations, K = {s['ensemble']} "
+             f"plants, answer applied after its wall time at a real-time factor of "
+             f"{s['real_time_factor']:g}.", ""]
+    for sec in res["sections"]:
+        lines += [f"## {sec['vehicle']}, {sec['task']} ({sec['configuration']})", "",
+                  f"Healthy, the same stretch: {100 * sec['healthy_rms_rest']:.2f} cm RMS.", "",
+                  "| thruster | answer | rest RMS cm | detected after s | new configuration "
+                  "after s | search wall s | generations |", "|---|---|---|---|---|---|---|"]
+        for r in sec["rows"]:
+            lines.append(
+                f"| {r['thruster']} | {LABELS[r['strategy']]} | {_fmt(r['rms_rest'], '.2f', 100)} "
+                f"| {_fmt(r['detected_after_s'], '.2f')} | {_fmt(r['applied_after_s'], '.2f')} "
+                f"| {_fmt(r['search_wall_s'], '.1f')} | {r['generations'] or '—'} |")
+        lines.append("")
+        better = [r for r in sec["rows"] if r["strategy"] == "reoptimise"]
+        blind = {r["thruster"]: r for r in sec["rows"] if r["strategy"] == "none"}
+        realloc = {r["thruster"]: r for r in sec["rows"] if r["strategy"] == "reallocate"}
+        parts = [f"{r['thruster']}: {100 * blind[r['thruster']]['rms_rest']:.1f} → "
+                 f"{100 * realloc[r['thruster']]['rms_rest']:.1f} → {100 * r['rms_rest']:.1f} cm"
+                 for r in better]
+        lines += ["No reaction → re-allocation → re-optimisation: " + "; ".join(parts) + ".", ""]
+    return "\n".join(lines)
+
+
+def faults(argv):
+    """Run the study and write the files; returns the exit status."""
+    p = Parser(prog="auv-reconfig faults", description=__doc__.splitlines()[0])
+    p.add_argument("--mission", default=DEFAULT_MISSION)
+    p.add_argument("--output-dir", default="results")
+    p.add_argument("--population", type=budget_type("population"), default=64)
+    p.add_argument("--generations", type=budget_type("generations"), default=40)
+    p.add_argument("--ensemble", type=budget_type("ensemble"), default=8)
+    p.add_argument("--real-time-factor", type=float, default=5.0)
+    p.add_argument("--heavy-thruster", default="t1", help="the BlueROV2 Heavy thruster to fail")
+    p.add_argument("--thrusters", nargs="*", default=None,
+                   help="RSM thrusters to fail (default: each)")
+    args = p.parse_args(argv)
+    if not args.real_time_factor > 0:
+        raise ValueError(f"--real-time-factor: must be > 0, got {args.real_time_factor}")
+    t0 = time.perf_counter()
+    settings = OptimizerSettings(population=args.population, generations=args.generations,
+                                 ensemble=args.ensemble, seed=7)
+    out = Path(args.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sections = []
+    mission = load_mission(args.mission)
+    v, task = mission.vehicle, mission.task("survey")
+    config = optimize(v, task, v.baseline_configuration, settings).best.renamed(
+        "survey_robust")
+    names = args.thrusters or list(v.thrusters.names)
+    sections.append(_section("RSM", v, task, config, settings, names, args.real_time_factor,
+                             print))
+    heavy = load_mission(args.mission, vehicle_path=HEAVY)
+    hv = heavy.vehicle
+    if args.heavy_thruster not in hv.thrusters.names:
+        raise ValueError(f"--heavy-thruster: no thruster {args.heavy_thruster!r} (thrusters: "
+                         f"{', '.join(hv.thrusters.names)})")
+    sections.append(_section("Heavy", hv, heavy.task("survey"), hv.baseline_configuration,
+                             settings, [args.heavy_thruster], args.real_time_factor, print))
+    wall = time.perf_counter() - t0
+    res = {"written": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+           "settings": {"population": args.population, "generations": args.generations,
+                        "ensemble": args.ensemble, "real_time_factor": args.real_time_factor},
+           "strategies": list(STRATEGIES), "sections": sections, "wall_time_s": wall}
+    (out / "fault_recovery.md").write_text(markdown(res, wall))
+    (out / "fault_recovery.json").write_text(json.dumps(res, indent=2, default=float))
+    print(f"wrote {out / 'fault_recovery.md'} and {out / 'fault_recovery.json'} ({wall:.0f} s)")
+    return 0
+
+
+def main(argv=None):
+    """Entry point of ``auv-reconfig faults``."""
+    return run_command("auv-reconfig faults", faults, sys.argv[1:] if argv is None else argv)

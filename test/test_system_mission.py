@@ -83,14 +83,15 @@ def test_short_mission_across_processes(tmp_path, ros_env, bringup_process):
         assert rec['angle_error_deg'] <= 0.2  # the servos reached the new angles
         config = config_from_dict(rec['config'])
         assert config.name == f"{task.name}_optimised"
-        same = Rollout(mission.vehicle, task).run([config], x0=np.array(rec['x0']))
+        w0 = np.array(rec['w0']) if rec['w0'] is not None else None
+        same = Rollout(mission.vehicle, task).run([config], x0=np.array(rec['x0']), w0=w0)
         ratio = rec['rms'] / same.rms[0]
         report.append(f"{task.name}: ROS {rec['rms']:.5f} m, in-process {same.rms[0]:.5f} m")
         assert abs(ratio - 1.0) <= 0.10, report
         # Stronger: started from the very same state, thrusts included, the node chain is
         # the in-process loop of core.plant step for step (lockstep, no lost step).
         _, metrics = fly_task(mission.vehicle, task, config, np.array(rec['x0']),
-                              np.array(rec['thrust0']))
+                              np.array(rec['thrust0']), w0=w0)
         exact = metrics.rms
         assert rec['rms'] == pytest.approx(exact, rel=1e-4), report
     assert loop['missed_steps'] == 0, loop

@@ -204,7 +204,7 @@ class SupervisorNode(SuiteNode):
         self._odd_step, self._odd_steps = None, 0  # a simulator step other than the mission's
         self._sent = []  # reference messages of the current and the next step
         self._state = None  # (stamp, azimuth, elevation, thrust) of the latest thruster state
-        self._integral = None  # the controller's integral acceleration of the latest step
+        self._integrals = {}  # stamp -> the controller's integral acceleration used at it
         self._wanted = {}  # kind -> request spec waiting to be sent
         self._request = None  # dict of the call in flight
         self._waiting_since = None  # wall time the optimizer wait began (hold and ask)
@@ -324,7 +324,16 @@ class SupervisorNode(SuiteNode):
         self._state = (cv.time_to_ns(msg.header.stamp), az, el, thrust)
 
     def _on_integral(self, msg):
-        self._integral = (cv.time_to_ns(msg.header.stamp), cv.accel_from_msg(msg))
+        stamp, w = cv.time_to_ns(msg.header.stamp), cv.accel_from_msg(msg)
+        self._integrals[stamp] = w
+        for old in [s for s in self._integrals if s < stamp - 4 * self.dt_ns]:
+            del self._integrals[old]
+        # The integral of step k is computed after its odometry: a task that started at
+        # this step takes its start integral now.
+        rec = self.seq.record
+        if rec is not None and rec.w0 is None and rec.x0 is not None \
+                and round(rec.t_start * 1e9) == stamp:
+            rec.w0 = [float(v) for v in w]
 
     def _on_odom(self, msg):
         if self.exit_code is not None or not self._gates_open():
@@ -368,9 +377,7 @@ class SupervisorNode(SuiteNode):
         self._measure_rtf(t, wall)
         self._now = t
         first = self._last_stamp is None or stamp < self._last_stamp
-        w = None
-        if self._integral is not None and self._integral[0] == stamp - self.dt_ns:
-            w = self._integral[1]  # the integral the controller will use at this step
+        w = self._integrals.get(stamp)  # usually not here yet: see _on_integral
         (pose, vel, acc), actions = self.seq.step(t, eta, nu, thrust, az, el, wall, w)
         ref = cv.reference_msg(stamp + self.dt_ns, pose, vel, acc)
         if first:

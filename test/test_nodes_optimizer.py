@@ -152,6 +152,79 @@ def test_second_request_while_busy_is_refused(running, monkeypatch):
     assert first.done() and first.result().success, first.result().message
 
 
+def test_deadline_holds_for_a_population_of_10000(running):
+    """A huge generation is cut between chunks: the answer comes by deadline + 1 s."""
+    node, client_node, cex = running
+    req = make_request(node.vehicle, population=10000, generations=40)
+    req.deadline = 2.0
+    t0 = time.monotonic()
+    res = call(client_node, cex, req)
+    wall = time.monotonic() - t0
+    assert res.stopped_by == 'deadline', res.message
+    assert res.success, res.message
+    assert wall <= req.deadline + 1.0, f'answered after {wall:.2f} s'
+    assert res.wall_time <= req.deadline + 1.0
+
+
+def test_zero_budget_fields_mean_the_node_defaults(running):
+    """population, generations, deadline, ensemble and beta 0: the node's parameters."""
+    node, client_node, cex = running
+    node.set_parameters([Parameter('population', value=8), Parameter('generations', value=2),
+                         Parameter('ensemble', value=3)])
+    req = make_request(node.vehicle)
+    req.population = req.generations = req.ensemble = 0
+    req.deadline = req.beta = 0.0
+    res = call(client_node, cex, req)
+    assert res.success, res.message
+    assert res.stopped_by == 'generations' and res.generations_done == 2
+    # The node's 3 plants, joined by the worst corners of the scenario augmentation.
+    assert res.chosen_ensemble.members == 3 + core_optimizer.OptimizerSettings().adversarial
+
+
+def test_an_angle_typed_at_a_bound_with_four_decimals_is_the_bound(running):
+    """90 deg typed as 1.5708 rad is accepted (within 1e-4 rad of the bound), 1.58 is not."""
+    node, client_node, cex = running
+    req = make_request(node.vehicle)
+    req.current.elevation = [0.0, 0.0, 1.5708, 0.0]
+    res = call(client_node, cex, req)
+    assert res.success, res.message
+    req.current.elevation = [0.0, 0.0, 1.58, 0.0]
+    res = call(client_node, cex, req)
+    assert not res.success
+    # Enough digits to see why: the value and the bound to seven significant digits.
+    assert 'current.elevation[2]: 1.58 rad' in res.message and '1.570796]' in res.message
+
+
+def test_cancel_stops_a_running_search(running):
+    from std_srvs.srv import Trigger
+
+    node, client_node, cex = running
+    client = client_node.create_client(Reconfigure, '/optimizer/reconfigure')
+    cancel = client_node.create_client(Trigger, '/optimizer/cancel')
+    assert client.wait_for_service(timeout_sec=10.0) and cancel.wait_for_service(10.0)
+    req = make_request(node.vehicle, population=64, generations=100000)
+    req.deadline = 60.0
+    progress = []
+    client_node.create_subscription(OptimizerProgress, '/optimizer/progress',
+                                    progress.append, 10)
+    future = client.call_async(req)
+    end = time.monotonic() + 30.0
+    while not progress and time.monotonic() < end:  # the search is running
+        cex.spin_once(timeout_sec=0.05)
+    assert progress
+    t0 = time.monotonic()
+    ack = cancel.call_async(Trigger.Request())
+    cex.spin_until_future_complete(ack, timeout_sec=10.0)
+    assert ack.result().success, ack.result().message
+    cex.spin_until_future_complete(future, timeout_sec=30.0)
+    assert future.done()
+    res = future.result()
+    assert res.stopped_by == 'cancel'
+    assert time.monotonic() - t0 < 10.0
+    # The node takes requests again at once.
+    assert call(client_node, cex, make_request(node.vehicle)).success
+
+
 def test_conversions_round_trip_a_task():
     back = cv.task_from_msg(cv.task_to_msg(TASK, TaskSpec))
     assert back == TASK

@@ -19,7 +19,6 @@ import time
 import numpy as np
 from pymoo.core.evaluator import Evaluator
 from pymoo.core.population import Population
-from pymoo.operators.sampling.lhs import LHS
 from pymoo.problems.static import StaticProblem
 
 from .configuration import PropulsionConfig, SearchBounds
@@ -30,6 +29,7 @@ from .optimizer import (
     _elite,
     _problem,
     _Space,
+    latin_hypercube,
     optimize,
     validating,
 )
@@ -88,8 +88,7 @@ def optimize_static(vehicle, tasks, current, settings, progress=None):
     dim = int(space.free.sum())
     rng = np.random.default_rng(settings.seed)
     z0 = np.vstack([space.reduce(space.template[None]),
-                    LHS().do(_problem(dim, space), settings.population - 1,
-                             random_state=rng).get("X")])
+                    latin_hypercube(space, settings.population - 1, rng)])
     problem = _problem(dim, space)
     algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
     archive_z, archive_f, history = [], [], []

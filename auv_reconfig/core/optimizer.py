@@ -42,14 +42,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import qmc
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.evaluator import Evaluator
+from pymoo.core.duplicate import DuplicateElimination
 from pymoo.core.population import Population
 from pymoo.core.problem import Problem
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
-from pymoo.operators.sampling.lhs import LHS
 from pymoo.problems.static import StaticProblem
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
@@ -73,6 +74,8 @@ LOST_SATURATION = 0.5
 LOST_ATTITUDE = math.radians(30.0)
 # Lane-steps per evaluation chunk: about 0.1 s of rollout on two cores.
 CHUNK_LANE_STEPS = 400_000
+# Share of a deadline the search leaves to the elite's validation on the corners.
+VALIDATION_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -238,6 +241,29 @@ class Scorer:
                         rms_origin=float(g(r.rms_origin)[i].mean()),
                         rms_bow=float(g(r.rms_bow)[i].mean()), lost=bool(np.any(g(lost)[i])))
                 for i in range(x.shape[0])]
+
+    def judge(self, x, ensemble, deadline=None, cancel=None, least=1):
+        """Objective J of genome rows ``x`` over ``ensemble``, in chunks, first rows first.
+
+        Returns (J (len(x),), done): rows past ``done`` were not judged (J inf)
+        because ``deadline`` passed or ``cancel`` was set; the first ``least``
+        rows are judged whatever the time.
+        """
+        x = np.atleast_2d(x)
+        out = np.full(x.shape[0], np.inf)
+        step = max(1, CHUNK_LANE_STEPS // max(1, ensemble.size * self.rollout.steps))
+        done = 0
+        while done < x.shape[0]:
+            if done >= least and ((deadline is not None and time.perf_counter() >= deadline)
+                                  or (cancel is not None and cancel.is_set())):
+                break
+            chunk = x[done:done + (step if done >= least else max(step, least - done))]
+            r = self._run(chunk, ensemble)
+            _, _, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
+            out[done:done + chunk.shape[0]] = aggregate(r.grid(total), self.settings)
+            done += chunk.shape[0]
+        self.evaluations += done
+        return out, done
 
     def ensemble_fitness(self, x, ensemble=None):
         """EnsembleFitness of each genome row of ``x`` (default ensemble: the search's)."""
@@ -431,6 +457,11 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     t0 = time.perf_counter()
     deadline = t0 + settings.deadline if settings.deadline > 0 else None
     n = vehicle.thrusters.n
+    # The elite's validation on the corners must fit in the deadline too: the search
+    # leaves it a share of the time (it takes what the search leaves over anyway).
+    search_deadline = deadline
+    if deadline is not None and validating(settings, vehicle):
+        search_deadline = t0 + (1.0 - VALIDATION_SHARE) * settings.deadline
     health = health if health is not None and health.any_fault else None
     space = _Space(vehicle.search, current.to_vector(), n, health)
     start = space.template.copy()
@@ -454,8 +485,8 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     seeds = [start] + (cache.warm_starts(problem_key) if cache is not None else [])
     z_seed = space.reduce(np.array(seeds))[: settings.population]
     rng = np.random.default_rng(settings.seed)
-    z_lhs = LHS().do(_problem(dim, space), settings.population - len(z_seed),
-                     random_state=rng).get("X") if settings.population > len(z_seed) else None
+    z_lhs = (latin_hypercube(space, settings.population - len(z_seed), rng)
+             if settings.population > len(z_seed) else None)
     z0 = z_seed if z_lhs is None else np.vstack([z_seed, z_lhs])
     problem = _problem(dim, space, n_obj=2 if settings.algorithm == "nsga2" else 1)
     algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
@@ -491,7 +522,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         pop = algorithm.ask()
         z = pop.get("X")
         f_track, f_energy, total, r, done = scorer.objectives(space.full(z), ise_limit,
-                                                              deadline, cancel)
+                                                              search_deadline, cancel)
         if done < len(z):
             # Interrupted inside the generation: keep what was scored, tell pymoo nothing.
             if done:
@@ -530,8 +561,8 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
             stopped_by = "cancel"
             break
         # Anytime: stop when the next generation would overrun the deadline.
-        if (deadline is not None and generation < settings.generations
-                and time.perf_counter() + float(np.median(gen_times)) > deadline):
+        if (search_deadline is not None and generation < settings.generations
+                and time.perf_counter() + float(np.median(gen_times)) > search_deadline):
             stopped_by = "deadline"
             break
 
@@ -551,22 +582,24 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     else:
         pareto, pareto_re = np.zeros((0, 2)), np.zeros((0, 2))
     rows = np.vstack(rows)
-    judge = scorer.ensemble
+    wide = None
     if validating(settings, vehicle) and len(rows) > 2:
+        # The elite (best first) on the search's plants plus every corner, in chunks: at
+        # the deadline the answer is chosen among the rows judged so far (at least the
+        # configuration in use and the search's best).
         judge = Ensemble.of((*scorer.ensemble.members,
                              *corners(vehicle.uncertainty, vehicle.thrusters.n)),
                             scorer.ensemble.noise)
-        score = np.array([e.objective for e in scorer.ensemble_fitness(rows, judge)])
-        keep = [0, 1 + int(np.argmin(score[1:]))]
-        rows = rows[keep]
+        wide, done = scorer.judge(rows, judge, deadline, cancel, least=2)
+        keep = [0, 1 + int(np.argmin(wide[1:done]))]
+        rows, wide = rows[keep], wide[keep]
     ens = scorer.ensemble_fitness(rows)
     nom = scorer.fitness(rows)
     current_ens, current_fit = ens[0], nom[0]
     best_x, best_ens, best_fit = start.copy(), current_ens, current_fit
     better = ens[1].objective < current_ens.objective if len(rows) > 1 else False
-    if judge is not scorer.ensemble and len(rows) > 1:
-        wide = scorer.ensemble_fitness(rows, judge)
-        better = wide[1].objective < wide[0].objective
+    if wide is not None:
+        better = wide[1] < wide[0]
     if better:
         best_x, best_ens, best_fit = rows[1], ens[1], nom[1]
     # Otherwise the answer is what is flying now: never worse than that.
@@ -586,7 +619,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
 def _algorithm(settings, problem, z0, seed, generations):
     """A pymoo GA (or NSGA-II) set up on ``problem`` from the genes ``z0``."""
     operators = dict(sampling=Population.new("X", z0), crossover=SBX(prob=0.9, eta=15),
-                     mutation=PM(eta=20), eliminate_duplicates=True)
+                     mutation=PM(eta=20), eliminate_duplicates=_ExactDuplicates())
     cls = NSGA2 if settings.algorithm == "nsga2" else GA
     algorithm = cls(pop_size=settings.population, **operators)
     algorithm.setup(problem, seed=seed, termination=("n_gen", generations))
@@ -620,6 +653,35 @@ def _elite(z, score, k):
         if len(out) == k:
             break
     return np.array(out)
+
+
+def latin_hypercube(space, n, rng):
+    """``n`` free-gene rows spread over the search box by Latin hypercube sampling.
+
+    scipy's sampler is O(n d); pymoo's max-min LHS compares every pair twenty
+    times, which alone took a minute for a population of 10,000.
+    """
+    lo, hi = space.lower[space.free], space.upper[space.free]
+    unit = qmc.LatinHypercube(d=len(lo), rng=rng).random(n)
+    return lo + unit * (hi - lo)
+
+
+class _ExactDuplicates(DuplicateElimination):
+    """Rows equal bit for bit are duplicates: a hash set, O(n).
+
+    pymoo's default (distance <= 1e-16) says the same for genes of order one
+    but computes every pairwise distance: 5 s per generation at population 10,000.
+    """
+
+    def _do(self, pop, other, is_duplicate):
+        seen = set() if other is None else {row.tobytes() for row in other.get("X")}
+        for i, row in enumerate(pop.get("X")):
+            key = row.tobytes()
+            if key in seen:
+                is_duplicate[i] = True
+            else:
+                seen.add(key)
+        return is_duplicate
 
 
 def _problem(dim, space, n_obj=1):

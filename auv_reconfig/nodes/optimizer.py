@@ -272,7 +272,8 @@ class OptimizerNode(SuiteNode):
         old, new = result.current_ensemble.objective, result.best_ensemble.objective
         summary = (f'{task.name}: objective {old:.4g} -> {new:.4g}, rms '
                    f'{fc.rms:.4f} -> {fb.rms:.4f} m nominal, worst '
-                   f'{result.best_ensemble.worst_rms:.4f} m over {result.best_ensemble.members} plants, in '
+                   f'{result.best_ensemble.worst_rms:.4f} m over '
+                   f'{result.best_ensemble.members} plants, in '
                    f'{result.generations_done} generations ({result.evaluations} evaluations, '
                    f'{result.wall_time:.2f} s, stopped by {result.stopped_by}'
                    f'{", cached" if result.cached else ""})')

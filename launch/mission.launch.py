@@ -9,7 +9,8 @@ ROS_DOMAIN_ID) in the shell.
 Arguments: ``mission`` (mission YAML); ``vehicle`` (vehicle YAML, default: the
 one the mission names, so every node simulates the same vehicle);
 ``namespace`` (the vehicle's namespace, default ``auv``: two launches with two
-namespaces fly two vehicles); ``use_sim_time`` (default true: every node but
+namespaces and ``namespaced_clock:=true`` fly two vehicles on one domain, each
+on its own ``/<namespace>/clock``); ``use_sim_time`` (default true: every node but
 the simulator, which owns /clock, runs on sim time); ``real_time_factor``;
 ``control_rate_hz`` (the simulator's dt is its inverse); ``record`` (start the
 recorder); ``output_dir`` (the run's folder: bag, results, loop statistics;
@@ -66,6 +67,7 @@ def _nodes(context):
     rtf = float(LaunchConfiguration('real_time_factor').perform(context))
     rate = float(LaunchConfiguration('control_rate_hz').perform(context))
     record = LaunchConfiguration('record').perform(context).lower() in TRUE
+    clock = LaunchConfiguration('namespaced_clock').perform(context).lower() in TRUE
     output = LaunchConfiguration('output_dir').perform(context) or os.path.join(
         'runs', datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ'))
     output = os.path.abspath(output)
@@ -83,6 +85,7 @@ def _nodes(context):
             continue
         node = Node(package=suite.PACKAGE, executable=spec.name, name=spec.name,
                     namespace=namespace, output='screen', respawn=spec.respawn,
+                    remappings=[names.NAMESPACED_CLOCK] if clock else [],
                     respawn_delay=suite.RESPAWN_DELAYS[0],
                     parameters=[os.path.join(config, f'{spec.name}.yaml'),
                                 overrides[spec.name],
@@ -113,6 +116,8 @@ def generate_launch_description():
                               description='control and simulation rate, Hz'),
         DeclareLaunchArgument('record', default_value='true',
                               description='record the run with the recorder node'),
+        DeclareLaunchArgument('namespaced_clock', default_value='false',
+                              description='run on /<namespace>/clock instead of /clock'),
         DeclareLaunchArgument('output_dir', default_value='',
                               description="the run's folder ('' = runs/<UTC time>)"),
         OpaqueFunction(function=_nodes),

@@ -84,7 +84,7 @@ def _nodes(launch_file, tmp_path, **arguments):
 def test_arguments(launch_file):
     args = _defaults(launch_file.generate_launch_description())
     assert set(args) == {'mission', 'vehicle', 'namespace', 'use_sim_time', 'real_time_factor',
-                         'control_rate_hz', 'record', 'output_dir'}
+                         'control_rate_hz', 'record', 'namespaced_clock', 'output_dir'}
     assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
 
 
@@ -108,6 +108,9 @@ def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
     no_record, _ = _nodes(launch_file, tmp_path, record='false', use_sim_time='false')
     assert names.RECORDER not in [n.kwargs['executable'] for n in no_record]
     assert all(n.kwargs['parameters'][2] == {'use_sim_time': False} for n in no_record)
+    assert all(n.kwargs['remappings'] == [] for n in no_record)
+    own, _ = _nodes(launch_file, tmp_path, namespaced_clock='true')
+    assert all(n.kwargs['remappings'] == [('/clock', 'clock')] for n in own)
 
 
 def test_supervisor_exit_ends_the_launch_with_its_status(launch_file, tmp_path):

@@ -162,6 +162,24 @@ def test_sigkill_leaves_bag_readable_up_to_last_chunk(tmp_path, ros_env):
     assert odom == pytest.approx([0.5 * i / 100.0 for i in range(n)])
     assert abs(bag.topics['/auv/thruster_state'].count - n) <= 50  # one chunk apart at most
 
+    # `auv-reconfig bag repair` writes a bag the independent rosbags reader opens whole.
+    done = subprocess.run([sys.executable, '-m', 'auv_reconfig.app.cli', 'bag', 'repair',
+                           str(out)], env=ros_env, cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert validate(out)['messages'] == bag.message_count
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    with Reader(out) as reader:
+        for conn in reader.connections:
+            store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+        xs = [store.deserialize_cdr(raw, conn.msgtype).pose.pose.position.x
+              for conn, _, raw in reader.messages() if conn.topic == '/auv/odom']
+        assert reader.message_count == bag.message_count
+    assert xs == odom
+
 
 @pytest.mark.system
 def test_bad_parameters_give_one_line_and_status_2(tmp_path, ros_env):

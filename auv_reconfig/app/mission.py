@@ -87,8 +87,12 @@ def domain_id():
     return 1 + os.getpid() % 100
 
 
-def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAULT_NAMESPACE):
+def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAULT_NAMESPACE,
+                 namespaced_clock=False):
     """Argv of one node: executable, namespace, its params file, then this run's overrides.
+
+    ``namespaced_clock`` remaps ``/clock`` to ``/<namespace>/clock`` (see
+    ``names.NAMESPACED_CLOCK``).
 
     With ``run_params`` (a path) the overrides are written there as a second
     parameter file (a record of the run, and the run folder on every child's
@@ -96,6 +100,8 @@ def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAU
     """
     argv = [str(executable(prefix, name)), '--ros-args', '-r',
             f'__ns:=/{namespace.strip("/")}', '--params-file', str(params_file(prefix, name))]
+    if namespaced_clock:
+        argv[3:3] = ['-r', '{}:={}'.format(*names.NAMESPACED_CLOCK)]
     if run_params is not None:
         import yaml
 
@@ -119,10 +125,16 @@ def _fmt(value):
     return str(value)
 
 
-def domain_clash(domain, namespace, wait=CLASH_DISCOVERY):
-    """Nodes named simulator or supervisor already on ``domain`` (in any namespace)."""
+def domain_clash(domain, namespace, clock=names.CLOCK, wait=CLASH_DISCOVERY):
+    """What already runs on ``domain`` that this vehicle's suite would clash with.
+
+    A simulator or supervisor in ``namespace`` (their topics would mix), or any
+    publisher of ``clock``, the fully qualified clock topic this suite would use
+    (two sim clocks on one topic). Returns a list of descriptions (empty: free).
+    """
     import rclpy
 
+    ns = '/' + namespace.strip('/')
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(domain))
     try:
@@ -131,13 +143,15 @@ def domain_clash(domain, namespace, wait=CLASH_DISCOVERY):
         end = time.monotonic() + wait
         found = []
         while time.monotonic() < end:
-            found = [f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()
-                     if n in (names.SIMULATOR, names.SUPERVISOR)]
+            found = [f'{ns}/{n}' for n, other in node.get_node_names_and_namespaces()
+                     if n in (names.SIMULATOR, names.SUPERVISOR) and other == ns]
+            found += [f'{i.node_namespace.rstrip("/")}/{i.node_name} publishing {clock}'
+                      for i in node.get_publishers_info_by_topic(clock)]
             if found:
                 break
             time.sleep(0.1)
         node.destroy_node()
-        return found
+        return sorted(set(found))
     finally:
         rclpy.try_shutdown(context=ctx)
 
@@ -245,6 +259,9 @@ def parse_args(argv):
     ap.add_argument('--tasks', type=int, default=0, help='run only the first N tasks (0 = all)')
     ap.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
                     help=f'namespace of the vehicle\'s nodes (default {names.DEFAULT_NAMESPACE})')
+    ap.add_argument('--namespaced-clock', action='store_true',
+                    help='run on /<namespace>/clock instead of /clock (for a second vehicle '
+                    'with its own simulator on the same domain)')
     ap.add_argument('--output', default='runs', help='directory for the run folder (default '
                     'runs/)')
     ap.add_argument('--no-record', action='store_true', help='do not start the recorder')
@@ -321,9 +338,10 @@ def plan(args, prefix, run_dir):
 class Suite:
     """The run's node processes: start, watch, respawn the non-essential ones, stop."""
 
-    def __init__(self, prefix, overrides, env, run_dir, namespace, echo):
+    def __init__(self, prefix, overrides, env, run_dir, namespace, echo, namespaced_clock=False):
         self.prefix, self.overrides, self.env = prefix, overrides, env
         self.run_dir, self.namespace, self.echo = run_dir, namespace, echo
+        self.namespaced_clock = namespaced_clock
         self.children = {}  # name -> Child (the live one)
         self.dead = []  # Child objects that ended (for stop_all's bookkeeping)
         self.restarts = {}  # name -> count
@@ -336,7 +354,8 @@ class Suite:
         if name == RECORDER and restart:
             overrides['output'] = str(self.run_dir / f'bag-{restart + 1}')
         argv = node_command(self.prefix, name, overrides,
-                            self.run_dir / 'params' / f'{name}.yaml', self.namespace)
+                            self.run_dir / 'params' / f'{name}.yaml', self.namespace,
+                            self.namespaced_clock)
         child = Child(name, argv, self.env, self.run_dir / 'logs' / f'{name}.log',
                       echo=(name == names.SUPERVISOR and self.echo),
                       ready_marker=suite.spec(name).ready_marker)
@@ -390,11 +409,14 @@ def run(args):
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the domain check's own node
-    clash = domain_clash(env['ROS_DOMAIN_ID'], args.namespace)
+    ns = args.namespace.strip('/')
+    clock = f'/{ns}/clock' if args.namespaced_clock else names.CLOCK
+    clash = domain_clash(env['ROS_DOMAIN_ID'], ns, clock)
     if clash:
-        raise BringupError(f'ROS domain {env["ROS_DOMAIN_ID"]} is in use ({", ".join(clash)} '
-                           'running): refusing to start a second mission on it (set '
-                           'AUV_RECONFIG_DOMAIN_ID to a free domain)')
+        raise BringupError(f'ROS domain {env["ROS_DOMAIN_ID"]} is in use ({", ".join(clash)}): '
+                           'refusing to start a second mission on it (set '
+                           'AUV_RECONFIG_DOMAIN_ID to a free domain, or use another '
+                           '--namespace with --namespaced-clock)')
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     (run_dir / 'params').mkdir(exist_ok=True)
     record = not args.no_record and executable(prefix, RECORDER).is_file()
@@ -407,7 +429,8 @@ def run(args):
           f'real-time factor {args.real_time_factor:g}, namespace /{args.namespace.strip("/")}, '
           f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, run folder {run_dir}'
           + ('' if record else ' (not recorded)'))
-    nodes = Suite(prefix, overrides, env, run_dir, args.namespace, echo=not args.quiet)
+    nodes = Suite(prefix, overrides, env, run_dir, args.namespace, echo=not args.quiet,
+                  namespaced_clock=args.namespaced_clock)
     interrupted = []
 
     def on_signal(signum, _frame):

@@ -89,6 +89,7 @@ class Reconfiguration:
     t_flying: float = math.nan  # the configuration flies its task (task start, or applied)
     wall_request: float = math.nan
     wall_answer: float = math.nan
+    health: object = field(default=None, repr=False, compare=False)  # as known when asked
 
     @property
     def latency(self):
@@ -382,7 +383,7 @@ class MissionSequencer:
     def lookahead_request(self, index, t, wall):
         """The node sent the look-ahead request for task ``index`` at ``t``."""
         return Reconfiguration(index, self.tasks[index].name, 'look_ahead', self.config,
-                               t_request=t, wall_request=wall)
+                               t_request=t, wall_request=wall, health=self.health)
 
     def lookahead_answer(self, index, ev, success, config, message, wall, info=None,
                          t=math.nan):
@@ -390,9 +391,16 @@ class MissionSequencer:
 
         Kept for the task change when it succeeded and the health has not changed
         since; when the task is already being held for (it arrived late), it is
-        that task's answer.
+        that task's answer. An answer computed for another thruster health is
+        dropped; if its task is being held for, ('reask', task) asks again.
         """
         ev.t_answer, ev.wall_answer = t, wall
+        if ev.health is not None and ev.health is not self.health:
+            ev.success = False
+            ev.message = f'dropped (computed before the thruster health changed): {message}'
+            if index == self.index and self.phase == 'request':
+                return ('reask', self.task)
+            return None
         if index == self.index and self.phase == 'request':
             self.events[-1] = replace(ev, trigger='look_ahead', t_trigger=self.event.t_trigger)
             self.record.trigger = 'look_ahead'

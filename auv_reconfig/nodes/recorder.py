@@ -154,8 +154,11 @@ class Recorder(SuiteNode):
                 self._subscribe(name, type_name, [])
         period = float(p('discovery_period').value)
         self._status = None  # the last RecorderStatus contents published
+        # Its own status is about the record, not part of it: not recorded, not counted.
+        self._counting = False
         self.pub_status = self.create_publisher(RecorderStatus, names.RECORDER_STATUS,
                                                 LATCHED_QOS)
+        self._counting = True
         self.create_timer(period, self._discover)
         self.create_timer(min(0.25, float(p('flush_interval').value) / 2), self.bag.poll)
         self.get_logger().info(f'recording {len(self._wanted)} topics'

@@ -193,7 +193,7 @@ class SimulatorNode(SuiteNode):
         self.stats_file = p['stats_file']
         self.stats = LoopStats()
         self._last_command = np.zeros(self.plant.n)
-        self._closed = False  # True once the first command arrived: the loop runs
+        self._loop_closed = False  # True once the first command arrived: the loop runs
         self._finished = False  # the supervisor said the mission is over: paused
         self._reported = 0  # steps covered by the last final statistics
         self._sent_at = 0.0
@@ -268,8 +268,8 @@ class SimulatorNode(SuiteNode):
                                     throttle_duration_sec=5.0)
             return
         now = time.monotonic()
-        if not self._closed:
-            self._closed = True
+        if not self._loop_closed:
+            self._loop_closed = True
             self.stats.wall_start = now
             self.stats.sim_start = self.plant.time
             self.get_logger().info('control loop closed; stepping')
@@ -281,7 +281,7 @@ class SimulatorNode(SuiteNode):
     def _on_watchdog(self):
         if self._finished or time.monotonic() - self._sent_at < self.timeout:
             return
-        if not self._closed:
+        if not self._loop_closed:
             self._publish()  # nobody answered yet: offer the first step again
             return
         self.stats.missed += 1
@@ -327,7 +327,7 @@ class SimulatorNode(SuiteNode):
         eta0, nu0, az, el = self._initial
         self.plant.reset(eta0, nu0, azimuth=az, elevation=el)
         self._last_command = np.zeros(self.plant.n)
-        self._closed = False
+        self._loop_closed = False
         self._finished = False
         self._anchor = None
         self._publish()
@@ -372,7 +372,7 @@ class SimulatorNode(SuiteNode):
 
     # -- statistics ----------------------------------------------------------------
     def _on_stats(self):
-        if self._closed:
+        if self._loop_closed:
             self.get_logger().info(self.stats.line())
             self._write_stats()
 

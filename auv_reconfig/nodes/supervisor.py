@@ -200,6 +200,7 @@ class SupervisorNode(SuiteNode):
         self._started_wall = time.monotonic()
         self._gate = 'clash'  # checks before the first reference goes out
         self._recorder = None  # latest RecorderStatus
+        self._recorder_missing = []  # loop topics the recorder has not matched yet
         self._last_stamp = None
         self._odd_step, self._odd_steps = None, 0  # a simulator step other than the mission's
         self._sent = []  # reference messages of the current and the next step
@@ -297,18 +298,33 @@ class SupervisorNode(SuiteNode):
                 self.get_logger().info(f'recorder ready: {len(r.topics)} topics matched')
                 self._gate = None
             elif waited > self.p['recorder_wait']:
+                missing = ', '.join(self._recorder_missing) or 'its status'
                 self.get_logger().error(f'recorder not ready after {self.p["recorder_wait"]:g} '
-                                        's: starting anyway, the bag may miss the start')
+                                        f's (not matched: {missing}): starting anyway, the bag '
+                                        'may miss the start')
                 self._gate = None
             else:
                 return False
         return self._gate is None
 
     def _recorder_covers(self, status):
-        """The recorder has matched this node's own publishers too (the reference, ...)."""
-        mine = {self.resolve_topic_name(t) for t in (names.REFERENCE, names.MISSION_STATUS)}
+        """The recorder matched every publisher of the loop, and every other one seen.
+
+        The loop's nodes publish from their start, so each of their topics must have
+        as many matched publishers as ``names.PUBLISHERS`` lists (a late discovery would
+        lose the first steps); the optimizer's topics as many as this node sees.
+        """
         got = dict(zip(status.topics, status.matched_publishers, strict=False))
-        return all(got.get(t, 0) >= 1 for t in mine)
+        need = {}
+        for node, topics in names.PUBLISHERS.items():
+            for t in topics:
+                name = self.resolve_topic_name(t)
+                if node in names.LOOP_NODES:
+                    need[name] = need.get(name, 0) + 1
+                else:
+                    need[name] = max(need.get(name, 0), self.count_publishers(name))
+        self._recorder_missing = sorted(t for t, n in need.items() if got.get(t, 0) < n)
+        return not self._recorder_missing
 
     def _on_recorder(self, msg):
         self._recorder = msg
@@ -497,11 +513,15 @@ class SupervisorNode(SuiteNode):
             ev = req['event']
             action = self.seq.lookahead_answer(req['index'], ev, success, config, message, wall,
                                                info, t=self._now)
-            level = self.get_logger().info if success else self.get_logger().warn
-            level(f'look-ahead for {ev.task}: {message}')
-            if action is not None:  # it was already being held for
+            level = self.get_logger().info if ev.success or success else self.get_logger().warn
+            level(f'look-ahead for {ev.task}: {ev.message or message}')
+            if action is not None and action[0] == 'reask':
+                self._ask(action[1])
+            elif action is not None:  # it was already being held for
                 self._after_answer(success, config, message)
                 self._do_apply(action[1])
+            elif ev.health is not self.seq.health and req['index'] > self.seq.index:
+                self._ask_lookahead(req['index'])  # again, for the health now known
         else:
             action = self.seq.fault_answer(req['event'], success, config, message, wall, info,
                                            t=self._now)
@@ -510,6 +530,7 @@ class SupervisorNode(SuiteNode):
             if action is None:
                 self.get_logger().warn(f'{ev.task}: re-optimisation after the fault gave no '
                                        f'usable answer ({message}); flying on re-allocated')
+                self._ask_lookahead(self.seq.index + 1)
                 return
             self.get_logger().warn(f'{ev.task}: applying {config.name} live after the fault: '
                                    f'{message}')
@@ -544,6 +565,11 @@ class SupervisorNode(SuiteNode):
             self._waiting_since = time.monotonic()
             self._publish_status('reconfiguring: waiting for the look-ahead answer')
             return
+        self._ask(task)
+
+    def _ask(self, task):
+        """Hold and ask: the held task's request with the mission's full budget."""
+        rec = self.seq.record
         self.get_logger().info(f'task {rec.index + 1}/{len(self.seq.tasks)} {task.name}: '
                                'holding station, asking the optimizer')
         self._wanted.pop('lookahead', None)
@@ -693,11 +719,15 @@ class SupervisorNode(SuiteNode):
         if action is None:
             return
         _, task, t_task = action
-        # Ask for the rest from where the answer will be: the expected search time ahead.
-        deadline = max(1.0, min(float(self.mission.budget.deadline) or 10.0, 10.0))
-        lead = deadline * max(self._rtf_value, 1.0) * 0.5
-        t0 = min(t_task + lead, task.total_duration() - 2.0 * task.dt)
-        if t0 <= t_task:
+        # A deadline that lets the answer fly part of the task, for the rest of it from
+        # where the vehicle will be when the answer comes.
+        left = task.total_duration() - t_task
+        deadline = self._deadline_for(0.5 * left)
+        t0 = t_task + deadline * max(self._rtf_value, 1e-3)
+        if t0 >= task.total_duration() - 2.0 * task.dt:
+            self.get_logger().warn(f'{task.name}: too little of the task left to re-optimise '
+                                   'it; flying on re-allocated')
+            self._ask_lookahead(self.seq.index + 1)
             return
         ev = self.seq.fault_request(self._now, time.monotonic())
         self._want('fault', task=task.rest(t0), event=ev, deadline=deadline)

@@ -23,6 +23,9 @@ DEFAULT_NAMESPACE = 'auv'  # what the bring-up and the launch file use unless to
 
 # Absolute by convention.
 CLOCK = '/clock'
+# Two vehicles with a simulator each on one domain would publish two /clock streams:
+# this remapping (``-r /clock:=clock``) gives each vehicle its own ``/<namespace>/clock``.
+NAMESPACED_CLOCK = (CLOCK, 'clock')
 DIAGNOSTICS = '/diagnostics'
 
 # Relative suite topics.
@@ -76,6 +79,18 @@ TOPIC_TYPES = {
     OPTIMIZER_PROGRESS: 'auv_reconfig_interfaces/msg/OptimizerProgress',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+
+
+# Who publishes what. The loop's nodes (simulator, controller, allocator, supervisor)
+# are always there, so the mission starts only once the recorder matched all of these.
+PUBLISHERS = {
+    SIMULATOR: (CLOCK, ODOM, THRUSTER_STATE, FAULTS),
+    CONTROLLER: (WRENCH_DESIRED, CONTROL_INTEGRAL),
+    ALLOCATOR: (THRUSTER_COMMAND, WRENCH_ACHIEVED, ALLOCATION_SATURATED, FAULTS, DIAGNOSTICS),
+    SUPERVISOR: (REFERENCE, MISSION_STATUS, RECONFIGURATION, THRUSTER_SETPOINT),
+    OPTIMIZER: (OPTIMIZER_PROGRESS,),
+}
+LOOP_NODES = (SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
 
 
 def topic_entries():

@@ -48,7 +48,7 @@ class SuiteNode(Node):
         self.declare_parameter('counts_file', '', ParameterDescriptor(
             description='JSON file for the number of messages this node published per topic '
             '(written when it closes; empty: none)', read_only=True))
-        self._closed = False
+        self._suite_closed = False
         self._counting = True
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
@@ -69,9 +69,9 @@ class SuiteNode(Node):
 
     def close(self):
         """Stop every timer, subscription and service (idempotent); then write the counts."""
-        if self._closed:
+        if self._suite_closed:
             return
-        self._closed = True
+        self._suite_closed = True
         for timer in list(self.timers):
             timer.cancel()
             self.destroy_timer(timer)

@@ -22,5 +22,7 @@
     current_error: [0.0, 0.0, 0.0]              # m/s: true current minus the planned one
     sensor_noise: false                         # the vehicle file's sensor noise on odom
     noise_seed: 0
+    wait_for_recorder: false                    # true: the first step waits for the recorder
+    recorder_wait: 60.0                         # wall s
     stats_file: ""
     stats_period: 10.0                          # wall s

@@ -46,6 +46,7 @@ RECORDER = names.RECORDER
 PACKAGE = suite.PACKAGE
 STOP_TIMEOUTS = (5.0, 3.0, 2.0)  # s after SIGINT, SIGTERM, SIGKILL
 CLASH_DISCOVERY = 1.5  # s the domain check listens for other nodes
+CLASH_ENDPOINTS = 4.0  # s more, once it saw some, for their publishers to be discovered
 
 
 class BringupError(Exception):
@@ -101,7 +102,7 @@ def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAU
     argv = [str(executable(prefix, name)), '--ros-args', '-r',
             f'__ns:=/{namespace.strip("/")}', '--params-file', str(params_file(prefix, name))]
     if namespaced_clock:
-        argv[3:3] = ['-r', '{}:={}'.format(*names.NAMESPACED_CLOCK)]
+        argv[2:2] = ['-r', '{}:={}'.format(*names.NAMESPACED_CLOCK)]
     if run_params is not None:
         import yaml
 
@@ -142,8 +143,15 @@ def domain_clash(domain, namespace, clock=names.CLOCK, wait=CLASH_DISCOVERY):
                                  enable_rosout=False, start_parameter_services=False)
         end = time.monotonic() + wait
         found = []
+        extended = False
         while time.monotonic() < end:
-            found = [f'{ns}/{n}' for n, other in node.get_node_names_and_namespaces()
+            nodes = [(n, other) for n, other in node.get_node_names_and_namespaces()
+                     if n != 'auv_reconfig_domain_check']
+            if nodes and not extended:
+                # Someone is there: give its topics (discovered after its nodes) time too.
+                extended = True
+                end = max(end, time.monotonic() + CLASH_ENDPOINTS)
+            found = [f'{ns}/{n}' for n, other in nodes
                      if n in (names.SIMULATOR, names.SUPERVISOR) and other == ns]
             found += [f'{i.node_namespace.rstrip("/")}/{i.node_name} publishing {clock}'
                       for i in node.get_publishers_info_by_topic(clock)]
@@ -216,7 +224,24 @@ class Child:
 
 
 def stop_all(children):
-    """SIGINT every group, then SIGTERM, then SIGKILL those still running."""
+    """Stop every node: the publishers first, the recorder last (so it has all they sent).
+
+    Each in turn gets SIGINT, then SIGTERM, then SIGKILL while it still runs.
+    """
+    first = [c for c in children if c.name != RECORDER]
+    for group in (first, [c for c in children if c.name == RECORDER]):
+        _signal_ladder(group)
+    for c in children:
+        # The leader may be gone while others of its group linger: make sure.
+        c.signal_group(signal.SIGKILL)
+        try:
+            c.proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            pass
+        c.close()
+
+
+def _signal_ladder(children):
     for sig, timeout in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), STOP_TIMEOUTS,
                             strict=True):
         alive = [c for c in children if c.poll() is None]
@@ -227,14 +252,6 @@ def stop_all(children):
         end = time.monotonic() + timeout
         while time.monotonic() < end and any(c.poll() is None for c in alive):
             time.sleep(0.05)
-    for c in children:
-        # The leader may be gone while others of its group linger: make sure.
-        c.signal_group(signal.SIGKILL)
-        try:
-            c.proc.wait(timeout=2.0)
-        except subprocess.TimeoutExpired:
-            pass
-        c.close()
 
 
 def _wait_ready(child, timeout, interrupted):

@@ -73,6 +73,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
         names.SIMULATOR: {'vehicle_file': vehicle_file, 'mission_file': mission_file, 'dt': dt,
                           'real_time_factor': rtf, 'current': [float(v) for v in current],
                           'stats_file': str(out / 'loop_stats.json'),
+                          'wait_for_recorder': bool(record),
                           **(perturbation or {})},
         names.CONTROLLER: {'vehicle_file': vehicle_file,
                            'current': [float(v) for v in current],

@@ -243,15 +243,28 @@ class Recorder(SuiteNode):
             self.bag.add_topic(name, self._subs[name][1], offered)
         self.bag.write(name, data, now)
 
-    def drain(self, executor, drain=2.0, quiet=0.1):
+    def drain(self, executor, drain=1.5, quiet=0.1):
         """After a stop: take what DDS still holds, so an acknowledged publisher is complete.
 
-        Ends after ``quiet`` s without a message or ``drain`` s in all.
+        Goes on while a publisher of a recorded topic is still in the graph (it may
+        be sending its last messages as it closes) and until ``quiet`` s passed
+        without a message; ``drain`` s at most in all.
         """
         end = time.monotonic() + drain
         self.last_message = time.monotonic()
-        while time.monotonic() < end and time.monotonic() - self.last_message < quiet:
+        while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)
+            if time.monotonic() - self.last_message >= quiet and not self._publishers_left():
+                break
+
+    def _publishers_left(self):
+        """True while another node still publishes on a recorded topic."""
+        own = self.get_fully_qualified_name()
+        for name in self._subs:
+            for info in self.get_publishers_info_by_topic(name):
+                if f'{info.node_namespace.rstrip("/")}/{info.node_name}' != own:
+                    return True
+        return False
 
     def close(self):
         """Finish the bag (summary, metadata.yaml), then the base class's close; idempotent."""

@@ -53,7 +53,7 @@ from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
 from auv_reconfig.ros.runner import entry, run
-from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus
+from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus, RecorderStatus
 from auv_reconfig_interfaces.srv import InjectFault
 
 
@@ -103,6 +103,11 @@ PARAMS = [
     Param('sensor_noise', False, 'add the vehicle file\'s sensor noise to the published '
           'odometry', read_only=True),
     Param('noise_seed', 0, 'seed of the sensor noise', lo=0, hi=2**31 - 1, read_only=True),
+    Param('wait_for_recorder', False, 'offer the first step only once the recorder reports '
+          'it matched this node\'s publishers (so the bag has every message sent)',
+          read_only=True),
+    Param('recorder_wait', 60.0, 'wall s to wait for the recorder before offering anyway',
+          lo=0.0, hi=3600.0, read_only=True),
     Param('stats_file', '', 'JSON file for loop statistics (empty: none)'),
     Param('stats_period', 10.0, 'wall s between loop statistics log lines', lo=0.1),
 ]
@@ -212,12 +217,19 @@ class SimulatorNode(SuiteNode):
         self.create_service(Trigger, names.private_topic(names.RESET), self._on_reset)
         self.create_service(InjectFault, names.private_topic(names.INJECT_FAULT),
                             self._on_inject)
+        # With a recorder to wait for, nothing goes out before it listens to all of it.
+        self._offering = not p['wait_for_recorder']
+        self._recorder_wait = (time.monotonic(), float(p['recorder_wait']))
+        if not self._offering:
+            self.create_subscription(RecorderStatus, names.RECORDER_STATUS, self._on_recorder,
+                                     LATCHED_QOS)
         # Wall-clock timers: on sim time they would wait on the /clock this node itself
         # publishes, and the watchdog could never fire while the loop is stuck.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.timeout / 4, 0.05), self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
-        self._publish()
+        if self._offering:
+            self._publish()
         what = 'the nominal model' if truth.is_nominal else truth.describe()
         self.get_logger().info(
             f'simulating {self.vehicle.name} at dt {self.dt} s, real-time factor {self.rtf:g}, '
@@ -278,7 +290,26 @@ class SimulatorNode(SuiteNode):
         self._last_command = u
         self._advance(u)
 
+    def _on_recorder(self, msg):
+        if self._offering:
+            return
+        got = dict(zip(msg.topics, msg.matched_publishers, strict=False))
+        mine = [self.resolve_topic_name(t) for t in (names.CLOCK, names.ODOM,
+                                                     names.THRUSTER_STATE)]
+        if all(got.get(t, 0) >= 1 for t in mine):
+            self.get_logger().info('recorder listening: offering the first step')
+            self._offering = True
+            self._publish()
+
     def _on_watchdog(self):
+        if not self._offering:
+            since, wait = self._recorder_wait
+            if time.monotonic() - since > wait:
+                self.get_logger().error(f'recorder not listening after {wait:g} s: offering '
+                                        'the first step anyway (the bag may miss the start)')
+                self._offering = True
+                self._publish()
+            return
         if self._finished or time.monotonic() - self._sent_at < self.timeout:
             return
         if not self._loop_closed:

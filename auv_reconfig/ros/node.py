@@ -7,16 +7,22 @@
   with the ``counts_file`` parameter set the counts are written there as JSON
   when the node closes, so a test (or a user) can compare them with a bag.
 * Closing: ``close()`` cancels timers and destroys subscriptions and services
-  before the context goes down, so no callback runs on a dying context.
+  before the context goes down, so no callback runs on a dying context, then
+  waits (0.5 s at most in all) until every subscriber acknowledged what this node
+  published: a message sent just before exit still reaches the recorder.
 """
 
 import json
+import time
 from collections import Counter
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
 
 
 class _CountingPublisher:
@@ -79,4 +85,13 @@ class SuiteNode(Node):
             self.destroy_subscription(sub)
         for srv in list(self.services):
             self.destroy_service(srv)
+        end = time.monotonic() + ACK_WAIT
+        for pub in list(self.publishers):
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 - best effort: a closing node must not raise
+                break
         self.write_counts()

@@ -3,7 +3,10 @@
 The lockstep loop (odometry, thruster state, reference, wrench, commands) is
 reliable with a short queue: a lost message would stall a step until the
 simulator's timeout. Setpoints and configuration-like topics are latched
-(transient local, depth 1) so a late joiner gets the last one.
+(transient local, depth 1) so a late joiner gets the last one. Status topics
+(mission status, /diagnostics, optimizer progress) keep their last 20 messages
+for late joiners: the recorder gets what was said before it matched (the
+supervisor's first "waiting for the simulator"), and so does a user's echo.
 """
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -11,4 +14,5 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 LOOP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STATUS_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -95,7 +95,7 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
             if executor is not None:
                 executor.remove_node(node)
                 if hasattr(executor, 'shutdown'):
-                    executor.shutdown(timeout_sec=2.0)
+                    executor.shutdown(timeout_sec=0.5)
             node.destroy_node()
         rclpy.try_shutdown()
     return status

@@ -1,0 +1,188 @@
+"""What users do to a running mission: a second vehicle, a dead optimizer, a busy machine.
+
+Real processes over DDS (loopback), through ``auv-reconfig mission``:
+
+* two vehicles in two namespaces (each with its own clock, optimizer and
+  supervisor) on one domain fly at once, both complete, neither sees the other;
+* a second mission in the same namespace, or on the same clock, is refused with
+  one line naming the domain, and the first one flies on;
+* kill -9 of the optimizer: the mission goes on, the bring-up restarts it with
+  back-off, the mission completes;
+* with both cores kept busy by other processes: every message each node
+  published is in the bag (counted per topic), and no control step is missed;
+* SIGINT under load: every node is gone within 2 s, with no traceback and no
+  FATAL in any log.
+"""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from system_run import LONGER, finish, leftovers, start, stop
+from test_plant_loop import write_short_mission
+
+pytestmark = [pytest.mark.system, pytest.mark.slow]
+
+
+@pytest.fixture
+def procs():
+    started = []
+    yield started
+    for p in started:
+        stop(p)
+
+
+@pytest.fixture
+def busy():
+    """Both cores kept busy by two spinning processes, for the duration of a test."""
+    spinners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                for _ in range(os.cpu_count() or 2)]
+    yield
+    for p in spinners:
+        p.kill()
+        p.wait(timeout=10)
+
+
+def _wait_for(path_glob, text, proc, timeout=180):
+    """Wait until a file matching ``path_glob`` contains ``text``; its path."""
+    root, pattern = path_glob
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for f in Path(root).glob(pattern):
+            if text in f.read_text(errors='replace'):
+                return f
+        assert proc.poll() is None, proc.stdout.read()
+        time.sleep(0.2)
+    raise AssertionError(f'{text!r} never appeared in {root}/{pattern}')
+
+
+def _one_domain(ros_env):
+    """The run's environment with the bring-up's domain pinned to the run's own."""
+    return {**ros_env, 'AUV_RECONFIG_DOMAIN_ID': ros_env['ROS_DOMAIN_ID']}
+
+
+def test_two_vehicles_in_two_namespaces_fly_at_once(tmp_path, ros_env, procs):
+    ros_env = _one_domain(ros_env)
+    mission = write_short_mission(tmp_path)
+    runs = {}
+    for ns in ('auv1', 'auv2'):
+        out = tmp_path / ns
+        procs.append(start(mission, out, ros_env, '--namespace', ns, '--namespaced-clock',
+                           '--no-record', rtf='0'))
+        runs[ns] = (procs[-1], out)
+        # The second starts once the first is up: its domain check must let it through.
+        _wait_for((out, '*/logs/simulator.log'), 'control loop closed', procs[-1])
+    done = {ns: finish(p, out) for ns, (p, out) in runs.items()}
+    for ns, run in done.items():
+        assert run.returncode == 0, run.stdout
+        assert f'namespace /{ns}' in run.stdout
+        results, loop = run.json('results.json'), run.json('loop_stats.json')
+        assert all(t['completed'] and t['success'] for t in results['tasks']), results
+        assert loop['missed_steps'] == 0
+        for node in ('simulator', 'controller', 'allocator', 'supervisor', 'optimizer'):
+            log = run.log(node)
+            assert f'[{ns}.{node}]' in log
+            other = 'auv2' if ns == 'auv1' else 'auv1'
+            assert f'/{other}/' not in log
+            # Nothing from the other vehicle arrived out of step.
+            assert 'does not follow' not in log and 'ignored' not in log, (ns, node)
+        # Each flew what the in-process model predicts for it.
+        for row in run.json('summary.json')['tasks']:
+            assert abs(row['rms'] / row['inprocess_rms'] - 1.0) <= 0.10, (ns, row['name'])
+        assert not leftovers(run.run_dir)
+
+
+def test_a_second_mission_on_the_same_names_is_refused(tmp_path, ros_env, procs):
+    ros_env = _one_domain(ros_env)
+    mission = write_short_mission(tmp_path, **LONGER)
+    first = start(mission, tmp_path / 'first', ros_env, '--no-record', rtf='1')
+    procs.append(first)
+    _wait_for((tmp_path / 'first', '*/logs/simulator.log'), 'control loop closed', first)
+    for extra in ((), ('--namespace', 'auv2')):  # same namespace; same /clock
+        second = start(mission, tmp_path / 'second', ros_env, '--no-record', *extra)
+        procs.append(second)
+        out, _ = second.communicate(timeout=120)
+        assert second.returncode == 2, out
+        lines = out.strip().splitlines()
+        assert len(lines) == 1 and 'Traceback' not in out, out
+        domain = ros_env['ROS_DOMAIN_ID']
+        assert lines[0].startswith(f'auv-reconfig mission: ROS domain {domain} is in use'), out
+    assert first.poll() is None  # the first mission flies on
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=60)
+
+
+def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs):
+    mission = write_short_mission(tmp_path, **LONGER)
+    out = tmp_path / 'runs'
+    proc = start(mission, out, ros_env, '--no-record')
+    procs.append(proc)
+    log = _wait_for((out, '*/logs/supervisor.log'), 'transit: applying', proc)
+    run_dir = log.parent.parent
+    (pid,) = [p for p in leftovers(run_dir)
+              if '/optimizer' in Path(f'/proc/{p}/cmdline').read_text()]
+    os.kill(pid, signal.SIGKILL)
+    run = finish(proc, out)
+    assert run.returncode == 0, run.stdout
+    assert 'bring-up: optimizer died (status -9); the mission goes on without it' in run.stdout
+    summary = run.json('summary.json')
+    events = [(e['node'], e['event']) for e in summary['node_events']]
+    assert ('optimizer', 'died') in events and ('optimizer', 'restarted') in events
+    results = run.json('results.json')
+    assert all(t['completed'] for t in results['tasks'])
+    # Once it is back, the supervisor asks it again: the last task is optimised.
+    assert results['tasks'][-1]['success'], results['tasks'][-1]['message']
+    assert not leftovers(run_dir)
+
+
+def test_under_load_every_published_message_is_recorded(tmp_path, ros_env, procs, busy):
+    mission = write_short_mission(tmp_path)
+    out = tmp_path / 'runs'
+    proc = start(mission, out, ros_env, rtf='0')
+    procs.append(proc)
+    run = finish(proc, out)
+    assert run.returncode == 0, run.stdout
+    counts = run.json('summary.json')['messages']
+    short = {t: c for t, c in counts.items() if c['published'] != c['recorded']}
+    assert not short, short
+    assert counts['/auv/odom']['recorded'] > 1000
+    assert all(c['published'] > 0 for c in counts.values()), counts
+    assert run.json('loop_stats.json')['missed_steps'] == 0
+
+
+def test_sigint_under_load_every_node_gone_within_2_s(tmp_path, ros_env, procs, busy):
+    mission = write_short_mission(tmp_path, **LONGER)
+    out = tmp_path / 'runs'
+    proc = start(mission, out, ros_env, rtf='1')
+    procs.append(proc)
+    log = _wait_for((out, '*/logs/supervisor.log'), 'transit: applying', proc)
+    run_dir = log.parent.parent
+    nodes = leftovers(run_dir)
+    names = {p: Path(f'/proc/{p}/cmdline').read_bytes().split(b'\0')[0].decode().rsplit('/')[-1]
+             for p in nodes}
+    assert len(nodes) >= 6  # recorder, optimizer, simulator, controller, allocator, supervisor
+    t0 = time.monotonic()
+    for pid in nodes:  # as ros2 launch does on Ctrl-C: SIGINT to every process
+        os.kill(pid, signal.SIGINT)
+    gone = {}
+    while len(gone) < len(nodes) and time.monotonic() - t0 < 10.0:
+        for pid in nodes:
+            if pid not in gone and not Path(f'/proc/{pid}').exists():
+                gone[pid] = time.monotonic() - t0
+            elif pid not in gone and 'Z' in Path(f'/proc/{pid}/stat').read_text().split()[2]:
+                gone[pid] = time.monotonic() - t0  # exited, not yet reaped
+        time.sleep(0.01)
+    proc.communicate(timeout=60)
+    assert len(gone) == len(nodes), 'a node ignored SIGINT'
+    took = {names[p]: round(t, 2) for p, t in gone.items()}
+    assert max(took.values()) <= 2.0, took
+    print('s from SIGINT to exit:', took)
+    for f in (run_dir / 'logs').glob('*.log'):
+        text = f.read_text()
+        assert 'Traceback' not in text and 'FATAL' not in text, (f.name, text[-2000:])
+        assert not re.search(r'Exception in .* callback', text), f.name

@@ -19,14 +19,15 @@ from pathlib import Path
 
 from .faults import ScheduledFault, parse_fault
 from .schema import ConfigError, Fields, load_yaml
-from .settings import OptimizerSettings
-from .tasks import check_continuity, load_task
+from .settings import BUDGET_LIMITS, OptimizerSettings
+from .tasks import POSITION_LIMIT, check_continuity, load_task
 from .vehicle import load_vehicle
 
 _MISSION_FIELDS = {"name", "description", "vehicle", "control_rate_hz", "turbine", "optimizer",
                    "tasks", "faults"}
 _FAULT_FIELDS = {"task", "time", "thruster", "kind", "value", "azimuth_deg", "elevation_deg"}
 _OPTIMIZER_FIELDS = {"population", "generations", "deadline", "seed"}
+_TURBINE_FIELDS = {"hub", "rotor_radius", "axis_deg", "seabed_depth"}
 
 
 @dataclass(frozen=True)
@@ -64,10 +65,12 @@ def load_mission(path, vehicle_path=None):
     if f.has("optimizer"):
         o = f.sub("optimizer")
         o.reject_unknown(_OPTIMIZER_FIELDS)
-        budget = OptimizerSettings(population=o.int("population", 64, lo=4, hi=10000),
-                                 generations=o.int("generations", 40, lo=1, hi=100000),
-                                 deadline=o.float("deadline", 10.0, lo=0.0),
-                                 seed=o.int("seed", 0, lo=0, hi=2**32 - 1))
+        # The one table of budget limits (settings.BUDGET_LIMITS), as for the CLI and service.
+        budget = OptimizerSettings(**{
+            key: (o.int if BUDGET_LIMITS[key][0] is int else o.float)(
+                key, default, lo=BUDGET_LIMITS[key][1], hi=BUDGET_LIMITS[key][2])
+            for key, default in (("population", 64), ("generations", 40), ("deadline", 10.0),
+                                 ("seed", 0))})
     tasks = []
     for i, tf in enumerate(f.items("tasks")):
         previous = tasks[-1] if tasks else None
@@ -81,11 +84,24 @@ def load_mission(path, vehicle_path=None):
     names = [t.name for t in tasks]
     if len(set(names)) != len(names):
         raise f.error("tasks", "task names must be unique", names)
-    turbine = f.raw("turbine", {})
+    turbine = load_turbine(f.sub("turbine", {}))
     faults = tuple(load_fault(ff, vehicle, tasks) for ff in f.items("faults", []))
     return Mission(name=f.str("name"), vehicle=vehicle, tasks=tuple(tasks), budget=budget,
-                   source=str(path), vehicle_path=str(vehicle_path),
-                   turbine=turbine if isinstance(turbine, dict) else {}, faults=faults)
+                   source=str(path), vehicle_path=str(vehicle_path), turbine=turbine,
+                   faults=faults)
+
+
+def load_turbine(f):
+    """The ``turbine`` block (drawn in reports): hub (m, NED), rotor radius, axis, seabed."""
+    f.reject_unknown(_TURBINE_FIELDS)
+    out = {}
+    if f.has("hub"):
+        out["hub"] = list(f.vector("hub", 3, lo=-POSITION_LIMIT, hi=POSITION_LIMIT))
+    for key, lo, hi in (("rotor_radius", 0.0, 1000.0), ("axis_deg", -360.0, 360.0),
+                        ("seabed_depth", 0.0, 11000.0)):
+        if f.has(key):
+            out[key] = f.float(key, lo=lo, hi=hi)
+    return out
 
 
 def load_fault(f, vehicle, tasks):

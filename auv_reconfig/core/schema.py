@@ -149,15 +149,9 @@ class Fields:
         return check_float(value, self.source, self.name(key), lo, hi, lo_open)
 
     def int(self, key, default=_MISSING, lo=None, hi=None):
-        """An integer field with optional bounds."""
+        """An integer field with optional bounds (``1e3`` and ``64.0`` mean 1000 and 64)."""
         value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, "must be an integer", value)
-        if lo is not None and value < lo:
-            raise self.error(key, f"must be >= {lo}", value)
-        if hi is not None and value > hi:
-            raise self.error(key, f"must be <= {hi}", value)
-        return value
+        return check_int(value, self.source, self.name(key), lo, hi)
 
     def vector(self, key, n, default=_MISSING, lo=None, hi=None):
         """A list of ``n`` finite numbers (tuple of floats)."""
@@ -188,6 +182,19 @@ def check_float(value, source, field, lo=None, hi=None, lo_open=False):
         raise ConfigError(source, field, "must be finite", value, True)
     if lo is not None and (value <= lo if lo_open else value < lo):
         raise ConfigError(source, field, f"must be {'>' if lo_open else '>='} {lo}", value, True)
+    if hi is not None and value > hi:
+        raise ConfigError(source, field, f"must be <= {hi}", value, True)
+    return value
+
+
+def check_int(value, source, field, lo=None, hi=None):
+    """Validate one integer; a float with an integral value (``1e3``) is taken as one."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(source, field, "must be an integer", value, True)
+    if lo is not None and value < lo:
+        raise ConfigError(source, field, f"must be >= {lo}", value, True)
     if hi is not None and value > hi:
         raise ConfigError(source, field, f"must be <= {hi}", value, True)
     return value

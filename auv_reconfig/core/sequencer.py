@@ -45,6 +45,7 @@ import numpy as np
 from .configuration import config_to_dict
 from .faults import ThrusterHealth
 from .plant import TaskMetrics, tracking_error
+from .tasks import step_problem
 
 PHASES = ('request', 'apply', 'settle', 'run', 'done')
 TRIGGERS = ('task_change', 'look_ahead', 'fault')
@@ -66,6 +67,11 @@ def mission_tasks(mission, control_rate_hz=0.0, task_count=0):
             raise ValueError(f'control_rate_hz: must be in [1, 1000] Hz (0 = the mission\'s), '
                              f'got {control_rate_hz}')
         tasks = [replace(t, dt=1.0 / control_rate_hz) for t in tasks]
+        for t in tasks:
+            why = step_problem(t)
+            if why:
+                raise ValueError(f'control_rate_hz: {control_rate_hz:g} Hz for task {t.name!r} '
+                                 f'{why}')
     return tasks
 
 

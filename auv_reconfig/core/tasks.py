@@ -198,6 +198,7 @@ _TASK_FIELDS = {
     "start_time",
 }
 MAX_TASK_STEPS = 1_000_000  # control steps of one task: 5.6 h at 50 Hz
+POSITION_LIMIT = 1e6  # m: |x|, |y|, |z| of a task's points (float64 keeps 1e-10 m there)
 
 
 def load_task(f: Fields, default_dt=0.05, start=None):
@@ -212,20 +213,24 @@ def load_task(f: Fields, default_dt=0.05, start=None):
         source=f.source,
     )
     if kind == "survey":
-        task = Task(**common, center=f.vector("center", 3),
-                    radius=f.float("radius", lo=0.0, lo_open=True),
+        task = Task(**common, center=f.vector("center", 3, lo=-POSITION_LIMIT,
+                                              hi=POSITION_LIMIT),
+                    radius=f.float("radius", lo=0.0, lo_open=True, hi=POSITION_LIMIT),
                     turns=f.float("turns", lo=0.0, lo_open=True, hi=20.0),
-                    depth_change=f.float("depth_change", 0.0),
-                    start_angle=np.radians(f.float("start_angle_deg", 0.0)),
+                    depth_change=f.float("depth_change", 0.0, lo=-POSITION_LIMIT,
+                                         hi=POSITION_LIMIT),
+                    start_angle=np.radians(f.float("start_angle_deg", 0.0, lo=-360.0,
+                                                   hi=360.0)),
                     speed=f.float("speed", lo=0.0, lo_open=True, hi=5.0))
     else:
         if f.has("start") or start is None:
-            p0 = f.vector("start", 3)
+            p0 = f.vector("start", 3, lo=-POSITION_LIMIT, hi=POSITION_LIMIT)
         else:
             p0 = tuple(float(v) for v in start)
         # A transit needs its speed; station keeping approaches at 0.3 m/s by default.
         speed_args = ("speed",) if kind == "transit" else ("speed", 0.3)
-        task = Task(**common, start=p0, goal=f.vector("goal", 3),
+        task = Task(**common, start=p0,
+                    goal=f.vector("goal", 3, lo=-POSITION_LIMIT, hi=POSITION_LIMIT),
                     speed=f.float(*speed_args, lo=0.0, lo_open=True, hi=5.0),
                     yaw=np.radians(f.float("yaw_deg", 0.0, lo=-360.0, hi=360.0)))
     if kind == "station_keeping" and task.duration <= 0:
@@ -236,13 +241,30 @@ def load_task(f: Fields, default_dt=0.05, start=None):
     if f.has("start_time"):
         t0 = f.float("start_time", lo=0.0, hi=task.total_duration())
         task = replace(task, start_time=t0)
-    if task.steps < 2:
-        raise f.error("duration", "gives fewer than two control steps", task.total_duration())
-    if task.steps > MAX_TASK_STEPS:
-        raise f.error("duration", f"gives {task.steps} control steps at dt {task.dt:g} s "
-                      f"(a path of {task._path_length():.4g} m at {task.speed:g} m/s); a task "
-                      f"may have at most {MAX_TASK_STEPS}", task.total_duration())
+    why = step_problem(task)
+    if why:
+        # The field that made the task this short or long: its start time, its duration,
+        # else its path.
+        key = ("start_time" if task.start_time > 0 and task.steps < 2 else "duration"
+               if task.duration > 0 else "radius" if kind == "survey" else "goal")
+        raise f.error(key, why, f.raw(key))
     return task
+
+
+def step_problem(task):
+    """Why ``task`` has too few or too many control steps (one line), or None.
+
+    The one rule for every task, wherever it comes from: a mission file, a
+    Reconfigure request, or a mission flown at another control rate.
+    """
+    length = task.total_duration() - task.start_time
+    if task.steps < 2:
+        return f"gives fewer than two control steps ({length:g} s at dt {task.dt:g} s)"
+    if task.steps > MAX_TASK_STEPS:
+        return (f"gives {task.steps} control steps at dt {task.dt:g} s ({length:.4g} s: a path "
+                f"of {task._path_length():.4g} m at {task.speed:g} m/s); a task may have at "
+                f"most {MAX_TASK_STEPS}")
+    return None
 
 
 YAW_TOLERANCE = np.radians(5.0)  # rad

@@ -288,7 +288,7 @@ def _check_args(args):
 
 def plan(args, prefix, run_dir):
     """(mission, tasks, {node: overrides}) of this run; validates every input first."""
-    from auv_reconfig.core.faults import parse_fault_spec
+    from auv_reconfig.core.faults import check_schedule, parse_fault_spec
     from auv_reconfig.core.mission import load_mission
     from auv_reconfig.core.sequencer import mission_tasks
     from auv_reconfig.core.uncertainty import parse_perturbation, simulator_parameters
@@ -302,10 +302,7 @@ def plan(args, prefix, run_dir):
         perturbation = (simulator_parameters(parse_perturbation(args.perturb, mission.vehicle))
                         if args.perturb else None)
         for spec in args.fault:
-            fault = parse_fault_spec(spec, mission.vehicle.thrusters)
-            if fault.task not in [t.name for t in tasks]:
-                raise ValueError(f'--fault: no task {fault.task!r} in this run (tasks: '
-                                 f'{", ".join(t.name for t in tasks)})')
+            check_schedule(parse_fault_spec(spec, mission.vehicle.thrusters), tasks)
     except ValueError as exc:
         raise BringupError(str(exc)) from None
     overrides = suite.overrides(
@@ -314,7 +311,28 @@ def plan(args, prefix, run_dir):
         base=mission.vehicle.baseline_configuration, current=tasks[0].current,
         perturbation=perturbation, faults=args.fault, lookahead=not args.no_lookahead,
         optimizer_wait=args.optimizer_wait)
+    check_overrides(overrides)
     return mission, tasks, overrides
+
+
+def check_overrides(overrides):
+    """Each node's overrides by that node's own parameter rules (``ros.params.problem``).
+
+    An option the bring-up passes on (``--optimizer-wait`` is the supervisor's
+    ``optimizer_wait``) is then refused here in one line, not by a node dying
+    at start-up after the others were started.
+    """
+    import importlib
+
+    from auv_reconfig.ros.params import problem
+
+    for name, values in overrides.items():
+        rules = {p.name: p for p in getattr(
+            importlib.import_module(f'auv_reconfig.nodes.{name}'), 'PARAMS', ())}
+        for key, value in values.items():
+            why = problem(rules[key], value) if key in rules else None
+            if why:
+                raise BringupError(f'{name}: {why}')
 
 
 # -- the run ----------------------------------------------------------------------------

@@ -232,6 +232,22 @@ def parse_fault_spec(text, thrusters):
     return ScheduledFault(task, t, parse_fault(thrusters, name, kind, field="--fault", **args))
 
 
+def check_schedule(scheduled, tasks, field="--fault"):
+    """Raise ValueError unless ``scheduled`` falls inside one of ``tasks`` (name and time).
+
+    The rule of a mission file's ``faults`` entries (``mission.load_fault``) for a
+    fault given on the command line: its task is flown, and its time within it.
+    """
+    names = [t.name for t in tasks]
+    if scheduled.task not in names:
+        raise ValueError(f"{field}: no task {scheduled.task!r} in this run (tasks: "
+                         f"{', '.join(names)})")
+    duration = tasks[names.index(scheduled.task)].total_duration()
+    if not 0.0 <= scheduled.time <= duration:
+        raise ValueError(f"{field}: time must be in [0, {duration:g}] s (task "
+                         f"{scheduled.task!r}), got {scheduled.time:g}")
+
+
 class FaultDetector:
     """Thruster faults from commanded vs measured thrust and angle (module docstring).
 

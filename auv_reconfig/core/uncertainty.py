@@ -361,7 +361,10 @@ def parse_perturbation(text, vehicle):
             kw["linear_damping"] = kw["quadratic_damping"] = _spec_float(key, value)
         else:
             kw[key] = _spec_float(key, value)
-    return Perturbation.from_factors(vehicle.thrusters.n, noise_seed=noise, **kw)
+    try:
+        return Perturbation.from_factors(vehicle.thrusters.n, noise_seed=noise, **kw)
+    except ValueError as exc:
+        raise ValueError(f"--perturb: {exc}") from None
 
 
 def _spec_float(key, value):
@@ -375,10 +378,14 @@ def _spec_float(key, value):
 
 
 def _spec_int(key, value):
+    """A seed: an integer in [0, 2**32 - 1] (numpy's seeds are non-negative)."""
     try:
-        return int(value)
+        v = int(value)
     except ValueError:
         raise ValueError(f"--perturb: {key} must be an integer, got {value!r}") from None
+    if not 0 <= v <= 2**32 - 1:
+        raise ValueError(f"--perturb: {key} must be in [0, {2**32 - 1}], got {value!r}")
+    return v
 
 
 def simulator_parameters(perturbation):

@@ -57,7 +57,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_reconfig.core.configuration import resolve_configuration
-from auv_reconfig.core.faults import ThrusterHealth, parse_fault_spec
+from auv_reconfig.core.faults import ThrusterHealth, check_schedule, parse_fault_spec
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.sequencer import MissionSequencer, mission_tasks
 from auv_reconfig.ros import conversions as cv
@@ -184,9 +184,7 @@ class SupervisorNode(SuiteNode):
         names_ = [t.name for t in tasks]
         self.scheduled = [f for f in (*self.mission.faults, *extra) if f.task in names_]
         for f in extra:
-            if f.task not in names_:
-                raise ValueError(f'faults: no task {f.task!r} in this run (tasks: '
-                                 f'{", ".join(names_)})')
+            check_schedule(f, tasks, 'faults')
         self.seq = MissionSequencer(self.vehicle, tasks, start,
                                     settle_time=p['settle_time'],
                                     start_tolerance=p['start_tolerance'],

@@ -21,6 +21,11 @@ _CONFIG_FIELDS = {"azimuth_deg", "elevation_deg", "kp", "kd", "ki", "tracking_po
 _SEARCH_FIELDS = {"kp", "kd", "ki_ratio", "tracking_point_min", "tracking_point_max"}
 DEFAULT_KI_RATIO = (0.0, 0.5)  # genome bounds of K_i / (K_p K_d): half the Routh limit
 GENOME_EXTRA = 21  # genes besides the 2N angles: kp, kd, ki ratio (6 each), r_p (3)
+# Limits of a configuration wherever it comes from (a vehicle or configuration file, a
+# Reconfigure request, the controller's parameters): gains 1/s^2, 1/s, 1/s^3 per DOF;
+# the tracking point, m, each body FRD coordinate.
+GAIN_LIMITS = {"kp": 100.0, "kd": 100.0, "ki": 1000.0}
+TRACKING_POINT_LIMIT = 10.0
 
 
 def genome_size(n_thrusters):
@@ -121,9 +126,9 @@ def load_configuration(f: Fields, thrusters, name="configuration"):
                 raise f.error(f"{key}[{i}]", f"outside the bounds of thruster "
                               f"{thrusters.names[i]} [{a:g}, {b:g}]", v)
     az, el = np.radians(az_deg), np.radians(el_deg)
-    kp = np.array(f.vector("kp", 6, lo=0.0, hi=100.0))
-    kd = np.array(f.vector("kd", 6, lo=0.0, hi=100.0))
-    ki = np.array(f.vector("ki", 6, default=[0.0] * 6, lo=0.0, hi=1000.0))
+    kp = np.array(f.vector("kp", 6, lo=0.0, hi=GAIN_LIMITS["kp"]))
+    kd = np.array(f.vector("kd", 6, lo=0.0, hi=GAIN_LIMITS["kd"]))
+    ki = np.array(f.vector("ki", 6, default=[0.0] * 6, lo=0.0, hi=GAIN_LIMITS["ki"]))
     bad = np.flatnonzero((ki > 0) & (ki >= kp * kd))
     if bad.size:
         i = int(bad[0])
@@ -131,7 +136,8 @@ def load_configuration(f: Fields, thrusters, name="configuration"):
                       "limit of the integral loop)", float(ki[i]))
     return PropulsionConfig(
         name=name, azimuth=az, elevation=el, kp=kp, kd=kd, ki=ki,
-        tracking_point=np.array(f.vector("tracking_point", 3, lo=-100.0, hi=100.0)),
+        tracking_point=np.array(f.vector("tracking_point", 3, lo=-TRACKING_POINT_LIMIT,
+                                         hi=TRACKING_POINT_LIMIT)),
     )
 
 
@@ -139,15 +145,21 @@ def load_search_bounds(f: Fields, thrusters):
     """Genome bounds: thruster angle bounds plus the ``search`` block of the vehicle file."""
     f.reject_unknown(_SEARCH_FIELDS)
     parts = {}
-    for key, default, top in (("kp", None, 100.0), ("kd", None, 100.0),
+    for key, default, top in (("kp", None, GAIN_LIMITS["kp"]), ("kd", None, GAIN_LIMITS["kd"]),
                               ("ki_ratio", DEFAULT_KI_RATIO, 0.99)):
         args = (key, 2) if default is None else (key, 2, list(default))
         lo, hi = f.vector(*args, lo=0.0, hi=top)
         if lo > hi:
             raise f.error(key, "min must not exceed max", [lo, hi])
         parts[key] = (np.full(6, lo), np.full(6, hi))
-    r_lo = np.array(f.vector("tracking_point_min", 3))
-    r_hi = np.array(f.vector("tracking_point_max", 3))
+    ki_top = parts["kp"][1][0] * parts["kd"][1][0] * parts["ki_ratio"][1][0]
+    if ki_top > GAIN_LIMITS["ki"]:
+        raise f.error("ki_ratio", f"with the kp and kd maxima allows ki up to {ki_top:g}, "
+                      f"above the limit {GAIN_LIMITS['ki']:g}",
+                      f.raw("ki_ratio", list(DEFAULT_KI_RATIO)))
+    limit = TRACKING_POINT_LIMIT
+    r_lo = np.array(f.vector("tracking_point_min", 3, lo=-limit, hi=limit))
+    r_hi = np.array(f.vector("tracking_point_max", 3, lo=-limit, hi=limit))
     if np.any(r_lo > r_hi):
         raise f.error("tracking_point_min", "must not exceed tracking_point_max",
                       [list(r_lo), list(r_hi)])
@@ -178,11 +190,13 @@ def check_configuration(config, vehicle, source="configuration"):
                                   f"{t.names[i]} [{a:.4g}, {c:.4g}] rad", float(v), True)
     for key in ("kp", "kd", "ki"):
         value = np.asarray(getattr(config, key))
-        if value.shape != (6,) or np.any(value < 0):
-            raise ConfigError(source, key, "needs 6 gains >= 0", list(value.ravel()), True)
-    if np.asarray(config.tracking_point).shape != (3,):
-        raise ConfigError(source, "tracking_point", "needs 3 coordinates",
-                          list(np.ravel(config.tracking_point)), True)
+        if value.shape != (6,) or np.any(value < 0) or np.any(value > GAIN_LIMITS[key]):
+            raise ConfigError(source, key, f"needs 6 gains in [0, {GAIN_LIMITS[key]:g}]",
+                              list(value.ravel()), True)
+    r = np.asarray(config.tracking_point)
+    if r.shape != (3,) or np.any(np.abs(r) > TRACKING_POINT_LIMIT):
+        raise ConfigError(source, "tracking_point", f"needs 3 coordinates within "
+                          f"±{TRACKING_POINT_LIMIT:g} m", list(np.ravel(r)), True)
     return config
 
 

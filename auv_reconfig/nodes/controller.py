@@ -33,6 +33,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_reconfig.core.blend import LinearBlend
+from auv_reconfig.core.configuration import GAIN_LIMITS, TRACKING_POINT_LIMIT
 from auv_reconfig.core.plant import ControlLaw
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
@@ -48,13 +49,13 @@ PARAMS = [
     Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML (model of the law)',
           read_only=True),
     Param('kp', [0.4, 0.4, 0.4, 1.0, 1.0, 0.4], 'proportional gains per DOF (surge, sway, '
-          'heave, roll, pitch, yaw), 1/s^2', size=6, lo=0.0, hi=100.0),
+          'heave, roll, pitch, yaw), 1/s^2', size=6, lo=0.0, hi=GAIN_LIMITS['kp']),
     Param('kd', [1.3, 1.3, 1.3, 2.0, 2.0, 1.3], 'derivative gains per DOF, 1/s', size=6,
-          lo=0.0, hi=100.0),
+          lo=0.0, hi=GAIN_LIMITS['kd']),
     Param('ki', [0.0] * 6, 'integral gains per DOF, 1/s^3 (each below kp*kd, the stability '
-          'limit); 0: the seed\'s PD computed torque', size=6, lo=0.0, hi=1000.0),
+          'limit); 0: the seed\'s PD computed torque', size=6, lo=0.0, hi=GAIN_LIMITS['ki']),
     Param('tracking_point', [0.0, 0.0, 0.0], 'body FRD point whose pose is regulated, m',
-          size=3, lo=-10.0, hi=10.0),
+          size=3, lo=-TRACKING_POINT_LIMIT, hi=TRACKING_POINT_LIMIT),
     Param('current', [0.0, 0.0, 0.0], 'estimate of the ocean current, NED, m/s (the model '
           'terms use the relative velocity); the supervisor sets it per task', size=3,
           lo=-3.0, hi=3.0),

@@ -30,7 +30,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from auv_reconfig.core.configuration import PropulsionConfig
+from auv_reconfig.core.configuration import GAIN_LIMITS, TRACKING_POINT_LIMIT, PropulsionConfig
 from auv_reconfig.core.faults import ThrusterHealth
 from auv_reconfig.core.schema import Fields
 from auv_reconfig.core.tasks import load_task
@@ -337,8 +337,14 @@ def config_from_msg(msg, vehicle: Vehicle, field='current'):
                 f'([{math.degrees(lo[i]):g}, {math.degrees(hi[i]):g}] deg)')
         np.clip(value, lo, hi, out=value)
     for key, value in (('kp', kp), ('kd', kd), ('ki', ki)):
-        if np.any(value < 0):
-            raise ValueError(f'{field}.{key}: gains must be >= 0, got {value.tolist()}')
+        if value.shape != (6,):
+            raise ValueError(f'{field}.{key}: needs 6 gains, got {value.size}')
+        if np.any(value < 0) or np.any(value > GAIN_LIMITS[key]):
+            raise ValueError(f'{field}.{key}: gains must be in [0, {GAIN_LIMITS[key]:g}], got '
+                             f'{value.tolist()}')
+    if np.any(np.abs(rp) > TRACKING_POINT_LIMIT):
+        raise ValueError(f'{field}.tracking_point: must be within ±{TRACKING_POINT_LIMIT:g} m, '
+                         f'got {rp.tolist()}')
     unstable = np.flatnonzero((ki > 0) & (ki >= kp * kd))
     if unstable.size:
         i = int(unstable[0])

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from auv_reconfig.recording import BagError, BagReader
 from auv_reconfig.ros import names
@@ -160,21 +159,33 @@ def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
 
 
 def _load_mission_yaml(bag, mission_file, notes):
+    """The mission mapping, read and its turbine block checked by the mission loader's rules."""
+    from auv_reconfig.core.schema import ConfigError, load_yaml, parse_yaml
+
     if mission_file is not None:
         try:
-            return yaml.safe_load(Path(mission_file).read_text(encoding='utf-8'))
-        except (OSError, yaml.YAMLError) as exc:
-            raise ReportError(f'{mission_file}: cannot read the mission ({exc})') from None
+            return _with_turbine(load_yaml(mission_file), mission_file)
+        except ConfigError as exc:
+            raise ReportError(str(exc)) from None
     data = bag.attachments.get('mission.yaml')
     if data is None:
         notes.append('no mission file in the bag: the turbine is not drawn')
         return None
+    source = 'mission.yaml in the bag'
     try:
-        loaded = yaml.safe_load(data)
-    except yaml.YAMLError:
-        notes.append('the mission file stored in the bag is not valid YAML')
+        return _with_turbine(parse_yaml(data.decode('utf-8'), source), source)
+    except (UnicodeDecodeError, ConfigError) as exc:
+        notes.append(f'the mission file stored in the bag is unusable ({exc}): the turbine '
+                     'is not drawn')
         return None
-    return loaded if isinstance(loaded, dict) else None
+
+
+def _with_turbine(data, source):
+    from auv_reconfig.core.mission import load_turbine
+    from auv_reconfig.core.schema import Fields
+
+    f = Fields(data, source)
+    return {**data, 'turbine': load_turbine(f.sub('turbine'))} if f.has('turbine') else data
 
 
 def _load_vehicle(bag, vehicle_file, notes):

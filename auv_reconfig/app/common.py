@@ -33,16 +33,29 @@ class Parser(argparse.ArgumentParser):
 
 
 def bounded(kind, lo, hi):
-    """An argparse type: ``kind`` (int or float) within [lo, hi], finite."""
+    """An argparse type: ``kind`` (int or float) within [lo, hi], finite.
+
+    An integer may be written as people write it: ``1e3`` and ``64.0`` are 1000 and 64.
+    """
+    what = "an integer" if kind is int else "a number"
+
     def parse(text):
         try:
-            value = kind(text)
+            value = float(text)
+            if kind is int:
+                value = int(text) if text.strip().lstrip("+-").isdigit() else _integral(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a {kind.__name__}, got {text!r}") from None
-        if not (lo <= value <= hi) or (kind is float and not math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if not (lo <= value <= hi) or not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}], got {text}")
         return value
     return parse
+
+
+def _integral(value):
+    if not (math.isfinite(value) and value.is_integer()):
+        raise ValueError(value)
+    return int(value)
 
 
 def budget_type(name):

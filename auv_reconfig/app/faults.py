@@ -16,7 +16,14 @@ import sys
 import time
 from pathlib import Path
 
-from auv_reconfig.app.common import DEFAULT_MISSION, REPO, Parser, budget_type, run_command
+from auv_reconfig.app.common import (
+    DEFAULT_MISSION,
+    REPO,
+    Parser,
+    bounded,
+    budget_type,
+    run_command,
+)
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.optimizer import OptimizerSettings, optimize
 from auv_reconfig.core.recovery import STRATEGIES, healthy_reference, recovery_table
@@ -82,31 +89,31 @@ def faults(argv):
     p.add_argument("--population", type=budget_type("population"), default=64)
     p.add_argument("--generations", type=budget_type("generations"), default=40)
     p.add_argument("--ensemble", type=budget_type("ensemble"), default=8)
-    p.add_argument("--real-time-factor", type=float, default=5.0)
+    p.add_argument("--real-time-factor", type=bounded(float, 1e-3, 1e6), default=5.0)
     p.add_argument("--heavy-thruster", default="t1", help="the BlueROV2 Heavy thruster to fail")
     p.add_argument("--thrusters", nargs="*", default=None,
                    help="RSM thrusters to fail (default: each)")
     args = p.parse_args(argv)
-    if not args.real_time_factor > 0:
-        raise ValueError(f"--real-time-factor: must be > 0, got {args.real_time_factor}")
     t0 = time.perf_counter()
     settings = OptimizerSettings(population=args.population, generations=args.generations,
                                  ensemble=args.ensemble, seed=7)
+    # Every input is checked before the first search (minutes of work).
+    mission = load_mission(args.mission)
+    v, task = mission.vehicle, mission.task("survey")
+    heavy = load_mission(args.mission, vehicle_path=HEAVY)
+    hv = heavy.vehicle
+    names = args.thrusters or list(v.thrusters.names)
+    for option, name, known in [*(("--thrusters", n, v.thrusters.names) for n in names),
+                                ("--heavy-thruster", args.heavy_thruster, hv.thrusters.names)]:
+        if name not in known:
+            raise ValueError(f"{option}: no thruster {name!r} (thrusters: {', '.join(known)})")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     sections = []
-    mission = load_mission(args.mission)
-    v, task = mission.vehicle, mission.task("survey")
     config = optimize(v, task, v.baseline_configuration, settings).best.renamed(
         "survey_robust")
-    names = args.thrusters or list(v.thrusters.names)
     sections.append(_section("RSM", v, task, config, settings, names, args.real_time_factor,
                              print))
-    heavy = load_mission(args.mission, vehicle_path=HEAVY)
-    hv = heavy.vehicle
-    if args.heavy_thruster not in hv.thrusters.names:
-        raise ValueError(f"--heavy-thruster: no thruster {args.heavy_thruster!r} (thrusters: "
-                         f"{', '.join(hv.thrusters.names)})")
     sections.append(_section("Heavy", hv, heavy.task("survey"), hv.baseline_configuration,
                              settings, [args.heavy_thruster], args.real_time_factor, print))
     wall = time.perf_counter() - t0

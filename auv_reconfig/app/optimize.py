@@ -15,6 +15,7 @@ from auv_reconfig.app.common import (
     DEFAULT_MISSION,
     Parser,
     Progress,
+    UsageError,
     add_budget,
     deg,
     run_command,
@@ -44,6 +45,11 @@ def _optimize(argv):
     task = mission.task(args.task)
     start = vehicle.configuration(args.start) if args.start else vehicle.baseline_configuration
     settings = settings_from_args(args, mission)
+    # Where the answer goes is checked before the search, not after it.
+    out = Path(args.output or f"configurations/{vehicle.name}_{task.name}.yaml")
+    if out.is_dir():
+        raise UsageError(f"--output: {out} is a directory; give a file name")
+    out.parent.mkdir(parents=True, exist_ok=True)
     bar = Progress(settings.generations, task.name, enabled=not args.quiet)
     try:
         result = optimize(vehicle, task, start, settings, progress=bar)
@@ -66,8 +72,6 @@ def _optimize(argv):
     print(f"Pareto front: {len(result.pareto_rms_energy)} points (rms m, energy J) "
           + ", ".join(f"({r:.3f}, {e:.0f})" for r, e in result.pareto_rms_energy[:6])
           + (" ..." if len(result.pareto_rms_energy) > 6 else ""))
-    out = Path(args.output or f"configurations/{vehicle.name}_{task.name}.yaml")
-    out.parent.mkdir(parents=True, exist_ok=True)
     doc = configuration_document(best, vehicle, task=task.name,
                                  fitness={"rms": fb.rms, "energy": fb.energy,
                                           "saturation": fb.saturation,

@@ -122,10 +122,12 @@ def _verdict(values):
     return out
 
 
-def study(args, log=print):
-    """Run everything; return the JSON-ready results."""
-    mission = load_mission(args.mission)
+def study(args, log=print, mission=None):
+    """Run everything (on ``mission``, else ``args.mission``); return the JSON-ready results."""
+    mission = mission or load_mission(args.mission)
     vehicle = mission.vehicle
+    for name in args.tasks or ():
+        mission.task(name)  # an unknown name: one line, before any search
     tasks = [t for t in mission.tasks if not args.tasks or t.name in args.tasks]
     robust = OptimizerSettings(population=args.population, generations=args.generations,
                                ensemble=args.ensemble)
@@ -337,10 +339,13 @@ def results(argv):
                    help="random plants in the test set besides the corners")
     p.add_argument("--tasks", nargs="*", default=None, help="only these tasks")
     args = p.parse_args(argv)
+    mission = load_mission(args.mission)
+    for name in args.tasks or ():
+        mission.task(name)  # before the output directory is made
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    res = study(args, log=lambda line: print(line, flush=True))
+    res = study(args, log=lambda line: print(line, flush=True), mission=mission)
     wall = time.perf_counter() - t0
     (out / "reconfiguration.md").write_text(markdown(res, wall))
     _plot(res, out / "convergence.png")

@@ -28,6 +28,7 @@ returns its best so far within one evaluation chunk) or go on. Progress
 (``~/progress``) is published after every generation.
 """
 
+import math
 import os
 import threading
 import time
@@ -45,6 +46,7 @@ from auv_reconfig.core.settings import (
     BUDGET_LIMITS,
     SAMPLING,
     VALIDATION,
+    check_budget,
 )
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.vehicle import load_vehicle
@@ -173,8 +175,14 @@ class OptimizerNode(SuiteNode):
         x0 = list(request.start_state)
         if x0 and len(x0) != 12:
             raise ValueError(f'start_state: needs 12 numbers (eta, nu) or none, got {len(x0)}')
+        if not all(math.isfinite(v) for v in x0):
+            raise ValueError(f'start_state: must be finite, got {x0}')
         p = self.p
         deadline = float(request.deadline) or float(p['max_deadline'])
+        # The budget table's rule first (as for the CLI), then the cap of this node.
+        why = check_budget('deadline', deadline)
+        if why:
+            raise ValueError(why)
         settings = core_optimizer.OptimizerSettings(
             population=int(request.population) or int(p['population']),
             generations=int(request.generations) or int(p['generations']),

@@ -36,6 +36,7 @@ from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
 from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
+from auv_reconfig.ros.params import undeclared_overrides
 from auv_reconfig.ros.qos import LATCHED_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import RecorderStatus
@@ -117,6 +118,9 @@ class Recorder(SuiteNode):
         self.declare_parameter('mission_file', '', d(description='mission YAML to store'))
         self.declare_parameter('vehicle_file', '',
                                d(description="vehicle YAML to store; '' = the mission's"))
+        why = undeclared_overrides(self)  # before a bag directory is made
+        if why:
+            raise ValueError(why)
         p = self.get_parameter
         self._depth = int(p('queue_depth').value)
         if self._depth < 1:

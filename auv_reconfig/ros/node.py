@@ -18,6 +18,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from auv_reconfig.ros.params import name_undeclared
+
 
 class _CountingPublisher:
     """A publisher that counts what it publishes (every other attribute is the publisher's)."""
@@ -50,6 +52,7 @@ class SuiteNode(Node):
             '(written when it closes; empty: none)', read_only=True))
         self._closed = False
         self._counting = True
+        name_undeclared(self)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""

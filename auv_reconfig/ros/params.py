@@ -124,7 +124,9 @@ def declare(node, params, on_change=None, check=None):
         why = check(dict(values))
         if why:
             raise ValueError(why)
-    _name_undeclared(node)
+    why = undeclared_overrides(node)  # before the node does any work with its values
+    if why:
+        raise ValueError(why)
 
     def ours(changes):
         return {c.name: c.value for c in changes if c.name in table}
@@ -155,7 +157,24 @@ def declare(node, params, on_change=None, check=None):
     return values
 
 
-def _name_undeclared(node):
+def undeclared_overrides(node):
+    """Why a start-up value (``-p name:=value``, a params file) is for no parameter, or None.
+
+    rclpy keeps such a value and ignores it; a misspelt parameter would then
+    leave the node running on its default without a word. Checked by ``declare``
+    (a node declares its parameters there) and, for any node, by ``runner.run``
+    once the node is built.
+    """
+    unknown = sorted(name for name in node._parameter_overrides
+                     if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
+    if not unknown:
+        return None
+    values = ', '.join(f'{n}:={node._parameter_overrides[n].value!r}' for n in unknown)
+    return (f'{values}: not a parameter of node {node.get_fully_qualified_name()} (its '
+            f'parameters: {", ".join(sorted(node._parameters))})')
+
+
+def name_undeclared(node):
     """Make a set of an undeclared parameter say which one and what exists.
 
     rclpy (Jazzy) reports it as "Invalid access to undeclared parameter(s): []"

@@ -5,8 +5,9 @@ loop checks between callbacks, so no callback runs on a context that is going
 down), builds the node, spins until the flag, a shutdown from outside or the
 node's own ``exit_code``, then ``close()`` (timers, subscriptions and services
 stop), ``destroy_node()`` and ``rclpy.try_shutdown()``. A ``ValueError`` from
-*building* the node (a bad parameter or file) prints ``<node>: <reason>`` and
-exits with status 2; an exception inside a callback keeps its traceback.
+*building* the node (a bad parameter or file, or a start-up value for a
+parameter the node does not have) prints ``<node>: <reason>`` and exits with
+status 2; an exception inside a callback keeps its traceback.
 
 ``entry`` wraps a node's ``main`` for its console script: once ``main`` has
 returned and the output is flushed, the process ends at once (``os._exit``),
@@ -23,6 +24,8 @@ import traceback
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from auv_reconfig.ros.params import undeclared_overrides
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -72,6 +75,9 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
     try:
         try:
             node = node_factory()
+            why = undeclared_overrides(node)
+            if why:
+                raise ValueError(why)
         except startup_errors as exc:
             print(f'{name}: {exc}', file=sys.stderr)
             return 2

@@ -22,6 +22,8 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from auv_reconfig.ros.params import name_undeclared
+
 ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
 
 
@@ -56,6 +58,7 @@ class SuiteNode(Node):
             '(written when it closes; empty: none)', read_only=True))
         self._suite_closed = False
         self._counting = True
+        name_undeclared(self)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""

@@ -106,3 +106,109 @@ def test_importing_core_loads_no_ros_module():
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == ""
+
+
+# -- the house: packages only, no import circle, the names module ROS-free ---------------
+PACKAGE = REPO_ROOT / "auv_reconfig"
+
+
+def test_the_package_holds_only_packages():
+    """``auv_reconfig/`` has its ``__init__.py`` and sub-packages, nothing else."""
+    loose = sorted(p.name for p in PACKAGE.iterdir()
+                   if p.suffix == ".py" and p.name != "__init__.py")
+    assert loose == []
+    for d in (p for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"):
+        assert (d / "__init__.py").is_file(), d.name
+
+
+def _module_name(path):
+    rel = path.relative_to(REPO_ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def _imports(path):
+    """Fully qualified auv_reconfig modules imported anywhere in ``path``."""
+    me = _module_name(path)
+    package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("auv_reconfig.")}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            if module.startswith("auv_reconfig"):
+                out.add(module)
+                out |= {f"{module}.{a.name}" for a in node.names}
+    return out
+
+
+def import_graph():
+    """{module: modules of the package it imports} over every module of auv_reconfig."""
+    files = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    return {m: {i for i in _imports(p) if i in files and i != m} for m, p in files.items()}
+
+
+def cycles(graph):
+    """Import circles of ``graph`` (each as a list of modules), by depth-first search."""
+    found, state = [], {}
+
+    def visit(m, path):
+        state[m] = 1
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                found.append(path[path.index(n):] + [n])
+            elif n not in state:
+                visit(n, path + [n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    return found
+
+
+def test_no_import_circle():
+    """Between modules of the package, imports go one way (packages' __init__ excluded)."""
+    graph = {m: {n for n in deps if not (PACKAGE / Path(*n.split(".")[1:]) / "__init__.py")
+                 .is_file()}
+             for m, deps in import_graph().items()}
+    assert cycles(graph) == []
+
+
+def test_the_circle_finder_finds_circles():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+@pytest.mark.parametrize("module", ["auv_reconfig.ros.names", "auv_reconfig.app.suite"])
+def test_names_and_suite_import_without_ros(module):
+    """The names and the suite description are read by tools that have no ROS."""
+    code = (f"import sys, {module}\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_publishers_table_is_what_the_nodes_create():
+    """``names.PUBLISHERS`` lists exactly the topics each node module creates publishers for."""
+    from auv_reconfig.ros import names
+
+    for node, topics in names.PUBLISHERS.items():
+        tree = ast.parse((PACKAGE / "nodes" / f"{node}.py").read_text(encoding="utf-8"))
+        created = set()
+        for call in ast.walk(tree):
+            if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute)
+                    and call.func.attr == "create_publisher" and len(call.args) >= 2):
+                arg = call.args[1]
+                if isinstance(arg, ast.Call):  # names.private_topic(names.X): ~/X
+                    created.add(names.private(node, getattr(names, arg.args[0].attr)))
+                else:
+                    created.add(getattr(names, arg.attr))
+        assert created == set(topics), node

@@ -123,7 +123,7 @@ class OptimizerNode(SuiteNode):
         self._busy = None  # (task name, UTC start, monotonic start)
         self._cancel = threading.Event()
         self._warm_up()
-        self.pub = self.create_publisher(OptimizerProgress, names.private_topic('progress'),
+        self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
                                          STATUS_QOS)
         self.group = ReentrantCallbackGroup()
         srv = self.create_service(Reconfigure, names.private_topic(names.RECONFIGURE),

@@ -77,10 +77,10 @@ def playback_topics(bag, wanted, clock):
         if missing:
             raise UsageError(f'{bag.mcap_path}: no topic {", ".join(missing)} in the bag '
                              f'(it has {", ".join(sorted(bag.topics))})')
-    names = [t for t in bag.topics if wanted is None or t in wanted]
+    topics = [t for t in bag.topics if wanted is None or t in wanted]
     if clock is not None:
-        names = [t for t in names if t != '/clock']
-    return names
+        topics = [t for t in topics if t != names.CLOCK]
+    return topics
 
 
 def schedule(t_bag, first, t0_wall, rate):
@@ -109,7 +109,7 @@ class Player:
         self.clock_pub = None
         if args.clock is not None:
             from rosgraph_msgs.msg import Clock
-            self.clock_pub = node.create_publisher(Clock, '/clock', 10)
+            self.clock_pub = node.create_publisher(Clock, names.CLOCK, 10)
             self._clock_msg = Clock
         times = [m.log_time for m in bag.messages(self.topics or None)] if self.topics else []
         self.first = min(times) if times else 0

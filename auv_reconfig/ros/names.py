@@ -42,7 +42,8 @@ MISSION_STATUS = 'mission_status'
 RECONFIGURATION = 'reconfiguration'
 FAULTS = 'faults'
 RECORDER_STATUS = 'recorder_status'
-OPTIMIZER_PROGRESS = f'{OPTIMIZER}/progress'  # the optimizer's ~/progress
+PROGRESS = 'progress'
+OPTIMIZER_PROGRESS = f'{OPTIMIZER}/{PROGRESS}'  # the optimizer's ~/progress
 
 # Node-private services (``~/<name>``) and how a peer reaches them.
 RECONFIGURE = 'reconfigure'

@@ -5,7 +5,7 @@ SHELL := /bin/bash
 IN_ENV := bash -c 'source tools/env.sh && "$$@"' in-env
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast mission bench results clean
+.PHONY: setup test test-fast mission bench results faults clean
 
 setup:
 	tools/setup_env.sh
@@ -25,8 +25,13 @@ mission: setup
 bench: setup
 	$(IN_ENV) python bench/bench_rollout.py
 
+# results/reconfiguration.{md,json} (the honest study) and results/fault_recovery.{md,json}.
 results: setup
 	$(IN_ENV) python -m auv_reconfig.app.cli results
+	$(IN_ENV) python -m auv_reconfig.app.cli faults
+
+faults: setup
+	$(IN_ENV) python -m auv_reconfig.app.cli faults
 
 clean:
 	rm -rf build install log

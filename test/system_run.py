@@ -49,12 +49,12 @@ def start(mission, out, env, *extra, rtf='2'):
     """Start the bring-up on ``mission`` into ``out`` (in its own process group)."""
     argv = [sys.executable, '-m', 'auv_reconfig.app.cli', 'mission', '--mission', str(mission),
             '--real-time-factor', rtf, '--control-rate', '50', '--output', str(out),
-            '--quiet', '--timeout', '400', *extra]
+            '--quiet', '--timeout', '270', *extra]
     return subprocess.Popen(argv, env=env, cwd=REPO, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
 
-def finish(proc, out, timeout=450):
+def finish(proc, out, timeout=280):
     """Wait for the bring-up ``proc`` started into ``out``; its Run."""
     stdout, _ = proc.communicate(timeout=timeout)
     dirs = sorted(Path(out).iterdir()) if Path(out).is_dir() else []

@@ -90,6 +90,7 @@ def test_configuration_for_another_vehicle_is_refused(tmp_path):
         load_configuration_file(path, load_vehicle(RSM))
 
 
+@pytest.mark.slow
 def test_results_study_writes_the_report_and_the_json(tmp_path):
     """The study at a tiny budget: every design and search, both files, the JSON's fields."""
     import json

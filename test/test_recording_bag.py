@@ -7,6 +7,7 @@ recorder: ``serialize_message`` sizes its buffer by an estimate and can leave up
 on the wire), which strict readers such as rosbags refuse.
 """
 
+import functools
 import os
 import subprocess
 import sys
@@ -67,15 +68,21 @@ MAKERS = {
 }
 
 
-def wire_bytes(msg):
-    """CDR bytes of ``msg`` as DDS carries them: serialized, without trailing padding."""
+@functools.lru_cache(maxsize=None)
+def _msgdef(name):
+    """rosbags' definition of message type ``name`` (pkg/msg/Type), with its type store."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    data = serialize_message(msg)
-    name = normalize_type(f'{type(msg).__module__.split(".")[0]}/{type(msg).__name__}')
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(full_definition(name), name))
-    md = store.get_msgdef(name)
+    return store, store.get_msgdef(name)
+
+
+def wire_bytes(msg):
+    """CDR bytes of ``msg`` as DDS carries them: serialized, without trailing padding."""
+    data = serialize_message(msg)
+    name = normalize_type(f'{type(msg).__module__.split(".")[0]}/{type(msg).__name__}')
+    store, md = _msgdef(name)
     _, end = md.deserialize_cdr_le(data[4:], 0, md.cls, store)
     return data[:4 + end]
 
@@ -83,6 +90,7 @@ def wire_bytes(msg):
 def write_bag(path, n=50, **kwargs):
     """Write n messages per topic, interleaved, 10 ms apart; return the payloads."""
     sent = {t: [] for t in MAKERS}
+    kwargs.setdefault('fsync', False)  # what is on disk is read back in this process
     with BagWriter(path, **kwargs) as bag:
         for topic, (type_name, _) in MAKERS.items():
             bag.add_topic(topic, type_name, [profile(depth=10)])

@@ -41,3 +41,14 @@ def ros_env() -> dict[str, str]:
     env = dict(os.environ)
     env.update(DDS_ENV)
     return env
+
+
+@pytest.fixture
+def procs():
+    """Bring-up processes a system test started; whatever happened, none survives it."""
+    from system_run import stop
+
+    started = []
+    yield started
+    for p in started:
+        stop(p)

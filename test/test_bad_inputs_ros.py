@@ -23,19 +23,18 @@ default one, as a process would); DDS stays on loopback in the run's domain.
 import importlib
 import math
 import signal
-import threading
 
 import pytest
 import rclpy
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_helpers import optimizer_in_thread
 from test_bad_inputs import status_bag
 
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.nodes import replay
 from auv_reconfig.nodes.controller import ControllerNode
-from auv_reconfig.nodes.optimizer import OptimizerNode
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig_interfaces.msg import PropulsionConfig, TaskSpec
 from auv_reconfig_interfaces.srv import Reconfigure
@@ -119,27 +118,10 @@ TASK = Task(name="hold_short", kind="station_keeping", dt=0.05, duration=10.0,
 @pytest.fixture(scope="module")
 def optimizer():
     """(optimizer node, client, client executor); the optimizer spins in a thread."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    # nice 0: an in-process node must not lower the priority of the whole test run.
-    node = OptimizerNode(context=ctx, parameter_overrides=[Parameter("nice", value=0)])
-    ex = MultiThreadedExecutor(num_threads=2, context=ctx)
-    ex.add_node(node)
-    thread = threading.Thread(target=ex.spin, daemon=True)
-    thread.start()
-    client_node = rclpy.create_node("bad_request_client", context=ctx)
-    client = client_node.create_client(Reconfigure, "/optimizer/reconfigure")
-    assert client.wait_for_service(timeout_sec=10.0)
-    cex = SingleThreadedExecutor(context=ctx)
-    cex.add_node(client_node)
-    yield node, client, cex
-    node.close()
-    ex.shutdown()
-    cex.shutdown()
-    client_node.destroy_node()
-    node.destroy_node()
-    rclpy.try_shutdown(context=ctx)
-    thread.join(timeout=5)
+    with optimizer_in_thread("bad_request_client", threads=2) as (node, client_node, cex):
+        client = client_node.create_client(Reconfigure, "/optimizer/reconfigure")
+        assert client.wait_for_service(timeout_sec=10.0)
+        yield node, client, cex
 
 
 def _set(*pairs):

@@ -11,14 +11,12 @@ import threading
 import time
 
 import pytest
-import rclpy
 from geometry_msgs.msg import Point
-from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_helpers import optimizer_in_thread
 
 from auv_reconfig.core import optimizer as core_optimizer
 from auv_reconfig.core.tasks import Task
-from auv_reconfig.nodes.optimizer import OptimizerNode
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig_interfaces.msg import OptimizerProgress, PropulsionConfig, TaskSpec
 from auv_reconfig_interfaces.srv import Reconfigure
@@ -30,27 +28,10 @@ TASK = Task(name='hold_short', kind='station_keeping', dt=0.05, duration=10.0,
 
 
 @pytest.fixture
-def running(request):
+def running():
     """(optimizer node, client node, client executor); the optimizer spins in a thread."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    # nice 0: an in-process node must not lower the priority of the whole test run.
-    node = OptimizerNode(context=ctx, parameter_overrides=[Parameter('nice', value=0)])
-    ex = MultiThreadedExecutor(num_threads=4, context=ctx)
-    ex.add_node(node)
-    thread = threading.Thread(target=ex.spin, daemon=True)
-    thread.start()
-    client_node = rclpy.create_node('test_client', context=ctx)
-    cex = SingleThreadedExecutor(context=ctx)
-    cex.add_node(client_node)
-    yield node, client_node, cex
-    node.close()
-    ex.shutdown()
-    cex.shutdown()
-    client_node.destroy_node()
-    node.destroy_node()
-    rclpy.try_shutdown(context=ctx)
-    thread.join(timeout=5)
+    with optimizer_in_thread('test_client') as nodes:
+        yield nodes
 
 
 def make_request(vehicle, population=8, generations=2):

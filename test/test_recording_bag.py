@@ -68,9 +68,9 @@ MAKERS = {
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msgdef(name):
-    """rosbags' definition of message type ``name`` (pkg/msg/Type), with its type store."""
+    """Rosbags' definition of message type ``name`` (pkg/msg/Type), with its type store."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.EMPTY)

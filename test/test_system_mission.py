@@ -12,15 +12,12 @@ missed; and no process is left.
 """
 
 import json
-import os
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from system_run import finish, leftovers, start
 from test_plant_loop import write_short_mission
 
 from auv_reconfig.core.configuration import config_from_dict
@@ -34,42 +31,16 @@ pytestmark = [pytest.mark.system, pytest.mark.slow]
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _leftovers(marker):
-    """PIDs of processes whose command line mentions ``marker``."""
-    out = subprocess.run(['pgrep', '-f', marker], capture_output=True, text=True)
-    return [int(p) for p in out.stdout.split() if int(p) != os.getpid()]
-
-
-@pytest.fixture
-def bringup_process():
-    """Holder for the bring-up process; its group is killed at teardown, whatever happened."""
-    holder = []
-    yield holder
-    for p in holder:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGINT)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
-
-
-def test_short_mission_across_processes(tmp_path, ros_env, bringup_process):
+def test_short_mission_across_processes(tmp_path, ros_env, procs):
     mission_path = write_short_mission(tmp_path)
     out = tmp_path / 'runs'
-    argv = [sys.executable, '-m', 'auv_reconfig.app.cli', 'mission', '--mission',
-            str(mission_path), '--real-time-factor', '0', '--control-rate', '50',
-            '--output', str(out), '--no-record', '--quiet', '--timeout', '240']
     t0 = time.monotonic()
-    proc = subprocess.Popen(argv, env=ros_env, cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    bringup_process.append(proc)
-    stdout, _ = proc.communicate(timeout=300)
+    procs.append(start(mission_path, out, ros_env, '--no-record', rtf='0'))
+    run = finish(procs[-1], out)
     wall = time.monotonic() - t0
-    assert proc.returncode == 0, stdout
-    (run_dir,) = out.iterdir()
-    assert not _leftovers(str(run_dir)), 'a node process outlived the bring-up'
+    assert run.returncode == 0, run.stdout
+    run_dir, stdout = run.run_dir, run.stdout
+    assert not leftovers(run_dir), 'a node process outlived the bring-up'
 
     results = json.loads((run_dir / 'results.json').read_text())
     loop = json.loads((run_dir / 'loop_stats.json').read_text())

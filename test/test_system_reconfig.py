@@ -17,7 +17,7 @@ tasks of 15-16 s at 50 Hz and a real-time factor of 2, recorded:
 import math
 
 import pytest
-from system_run import LONGER, finish, leftovers, start, stop
+from system_run import LONGER, finish, leftovers, start
 from test_plant_loop import write_short_mission
 
 from auv_reconfig.recording.reader import BagReader
@@ -25,14 +25,6 @@ from auv_reconfig.recording.reader import BagReader
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 DETECTION_STEPS = 10  # the allocator's fault detector declares a dead thruster within this
-
-
-@pytest.fixture
-def procs():
-    started = []
-    yield started
-    for p in started:
-        stop(p)
 
 
 def _fly(tmp_path, ros_env, procs, *extra, vehicle='rsm'):

@@ -23,18 +23,10 @@ import time
 from pathlib import Path
 
 import pytest
-from system_run import LONGER, finish, leftovers, start, stop
+from system_run import LONGER, finish, leftovers, start
 from test_plant_loop import write_short_mission
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
-
-
-@pytest.fixture
-def procs():
-    started = []
-    yield started
-    for p in started:
-        stop(p)
 
 
 @pytest.fixture

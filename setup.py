@@ -39,6 +39,7 @@ setup(
         share('config', 'config/*.yaml'),
         share('config/vehicles', 'config/vehicles/*.yaml'),
         share('config/missions', 'config/missions/*.yaml'),
+        share('config/studies', 'config/studies/*.yaml'),
         share('launch', 'launch/*.py'),
         # On PATH after sourcing the install (the console scripts live in lib/<pkg>,
         # where ros2 run looks, and are not).

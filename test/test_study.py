@@ -38,6 +38,7 @@ from pathlib import Path
 import psutil
 import pytest
 
+from auv_reconfig.app.common import UsageError
 from auv_reconfig.app.study import (
     KILL_ONCE_ENV,
     POINTS,
@@ -257,6 +258,18 @@ def test_summary_a_designer_reads(tmp_path):
     assert "**Partial**: 1 points are not computed yet" in partial
 
 
+def test_results_of_another_study_are_not_mixed_in(tmp_path):
+    out = tmp_path / "out"
+    (out / POINTS).mkdir(parents=True)
+    study = load_study(SMALL)
+    pid = study.points()[0].id
+    (out / POINTS / f"{pid}.json").write_text(json.dumps({"result": {"study_hash": "0" * 16},
+                                                          "run": {}}))
+    (out / POINTS / "cut.json").write_text('{"result": {"study_ha')  # cut short: ignored
+    with pytest.raises(UsageError, match="another study"):
+        run_study(study, out, scheduler="tcp://127.0.0.1:9", progress=False, log=lambda _: 0)
+
+
 # -- on a local cluster --------------------------------------------------------------------
 
 
@@ -375,8 +388,8 @@ def two_workers(tmp_path_factory):
     outside = _outside_interfaces()
     try:
         capture, why = Capture(["lo", *outside]), ""
-    except PermissionError as exc:
-        capture, why = None, f"raw sockets not permitted here ({exc})"
+    except OSError as exc:  # PermissionError without CAP_NET_RAW
+        capture, why = None, f"no raw packet capture here ({exc})"
     try:
         with dask_client(workers=2) as client:
             res = run_study(load_study(SMALL), out, client=client, progress=False,
@@ -410,7 +423,7 @@ def test_one_and_two_workers_give_the_same_results_bit_for_bit(reference, two_wo
     text = (two_workers["out"] / "summary.md").read_text()
     assert "4 of 4 points" in text and "on 2 Dask workers" in text
     rows = (two_workers["out"] / "points.csv").read_text().splitlines()
-    assert len(rows) == 5 and rows[0].startswith("id,current_speed,stern_x,seed")
+    assert len(rows) == 5 and rows[0].startswith("id,current_speed,stern_x,point_seed")
 
 
 @pytest.mark.slow

@@ -225,7 +225,7 @@ def load_done(out, study):
 
 
 def _columns(study):
-    cols = ["id", *(a.name for a in study.axes), "seed", "vehicle"]
+    cols = ["id", *(a.name for a in study.axes), "point_seed", "vehicle"]
     figs = [f for f in FIGURES if "robustness" in study.compute or not f.startswith(
         ("test_", "lost"))]
     cols += [f"{d}_{f}" for d in DESIGNS if d in study.compute for f in figs]
@@ -236,7 +236,7 @@ def _columns(study):
 
 def _row(study, doc):
     r, run = doc["result"], doc["run"]
-    row = {"id": r["id"], **r["axes"], "seed": r["seed"], "vehicle": r["vehicle"]}
+    row = {"id": r["id"], **r["axes"], "point_seed": r["seed"], "vehicle": r["vehicle"]}
     for d in DESIGNS:
         for f in FIGURES:
             v = figure(r, d, f)
@@ -605,7 +605,7 @@ def study_command(argv):
     p.add_argument("--output-dir", default=None,
                    help="where the results go (default: results/studies/<study name>)")
     p.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+                   help="address of an existing Dask scheduler, e.g. tcp://HOST:8786 "
                    "(default: a local cluster on 127.0.0.1)")
     p.add_argument("--workers", type=bounded(int, 1, 1024), default=None,
                    help="worker processes of the local cluster (default: one per core)")
@@ -621,9 +621,13 @@ def study_command(argv):
     study = load_study(args.file)
     out = Path(args.output_dir or Path("results") / "studies" / study.name)
     if args.summary_only:
+        if not (out / POINTS).is_dir():
+            raise UsageError(f"--summary-only: no points computed in {out} yet")
         done = load_done(out, study)
+        write_table(study, out, done)
         write_summary(study, out, done, {"computed": 0, "wall_s": 0.0, "workers": 0})
-        print(f"wrote {out / 'summary.md'} from {len(done)} of {study.size} points")
+        print(f"wrote {out / 'summary.md'} and {out / TABLE} from {len(done)} of {study.size} "
+              "points")
         return 0
     res = run_study(study, out, scheduler=args.scheduler, workers=args.workers,
                     limit=args.limit, progress=not args.no_progress,

@@ -5,7 +5,7 @@ SHELL := /bin/bash
 IN_ENV := bash -c 'source tools/env.sh && "$$@"' in-env
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast mission bench results faults clean
+.PHONY: setup test test-fast mission bench results faults study clean
 
 setup:
 	tools/setup_env.sh
@@ -32,6 +32,13 @@ results: setup
 
 faults: setup
 	$(IN_ENV) python -m auv_reconfig.app.cli faults
+
+# A design study, its points as tasks on a local Dask cluster (127.0.0.1, one worker per
+# core), into results/studies/<name>/; run again after an interruption to resume it.
+STUDY ?= config/studies/stern_pair_current.yaml
+STUDY_ARGS ?=
+study: setup
+	$(IN_ENV) python -m auv_reconfig.app.cli study $(STUDY) $(STUDY_ARGS)
 
 clean:
 	rm -rf build install log

@@ -71,11 +71,13 @@ def _run(study, workers, directory):
         overhead = _scheduling(client) if workers == 2 else None
     points = [json.loads(p.read_text()) for p in (out / "points").glob("*.json")]
     busy = sum(p["run"]["wall_s"] for p in points)
+    cpu = sum(p["run"]["cpu_s"] for p in points)
     assert res["computed"] == len(points) == study.size, res
     return {"startup_s": startup, "wall_s": wall, "busy_s": busy,
             "per_min": 60.0 * study.size / wall, "points": {p["result"]["id"]: p["result"]
                                                              for p in points},
             "driver_overhead_s": (wall - busy / workers) / study.size, "scheduling": overhead,
+            "cpu_share": cpu / busy,
             "point_s": statistics.median(p["run"]["wall_s"] for p in points)}
 
 
@@ -124,10 +126,9 @@ def main(argv=None):
     s = two["scheduling"]
     print(f"cluster start-up incl. kernel load: 1 worker {one['startup_s']:.1f} s, "
           f"2 workers {two['startup_s']:.1f} s")
-    print(f"1 worker : {one['per_min']:6.2f} points/min ({one['wall_s']:.1f} s, median point "
-          f"{one['point_s']:.2f} s)")
-    print(f"2 workers: {two['per_min']:6.2f} points/min ({two['wall_s']:.1f} s, median point "
-          f"{two['point_s']:.2f} s)")
+    for label, r in (("1 worker ", one), ("2 workers", two)):
+        print(f"{label}: {r['per_min']:6.2f} points/min ({r['wall_s']:.1f} s, median point "
+              f"{r['point_s']:.2f} s, the points got {r['cpu_share']:.0%} of a core each)")
     print(f"speed-up {speedup:.2f}x of the ideal 2x ({speedup / 2:.0%}); results identical "
           f"on 1 and 2 workers: {same}")
     print(f"scheduling overhead per point: {1e3 * s['throughput_s']:.2f} ms with "

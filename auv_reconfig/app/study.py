@@ -138,15 +138,16 @@ def run_point(problem):
     _kill_once(problem.point.id)
     # Thread-local in numba: set in the thread that runs the point.
     numba.set_num_threads(1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     result = solve(problem)
+    cpu = time.thread_time() - c0  # numba on one thread: this thread's CPU is the point's
     try:
         from distributed import get_worker
 
         address = get_worker().address
     except ValueError:
         address = ""
-    return result, {"wall_s": time.perf_counter() - t0, "pid": os.getpid(),
+    return result, {"wall_s": time.perf_counter() - t0, "cpu_s": cpu, "pid": os.getpid(),
                     "host": platform.node(), "worker": address,
                     "kernels_loaded": _WARM["count"]}
 
@@ -231,7 +232,7 @@ def _columns(study):
     cols += [f"{d}_{f}" for d in DESIGNS if d in study.compute for f in figs]
     if "reconfigured" in study.compute and "static" in study.compute:
         cols.append("reconfiguration_gain")
-    return cols + ["wall_s", "worker_pid"]
+    return cols + ["wall_s", "cpu_s", "worker_pid"]
 
 
 def _row(study, doc):
@@ -243,6 +244,7 @@ def _row(study, doc):
             row[f"{d}_{f}"] = int(v) if f == "lost" and math.isfinite(v) else v
     row["reconfiguration_gain"] = gain(r)
     row["wall_s"] = round(run["wall_s"], 3)
+    row["cpu_s"] = round(run["cpu_s"], 3) if "cpu_s" in run else ""
     row["worker_pid"] = run["pid"]
     return [row.get(c, "") for c in _columns(study)]
 

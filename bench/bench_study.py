@@ -44,14 +44,14 @@ def _noop(i):
     return i
 
 
-def _bench_study(directory, replicates, population, generations):
+def _bench_study(directory, replicates, population, generations, ensemble):
     """The small study with a seed axis of ``replicates`` and the given budget."""
     import yaml
 
     doc = load_yaml(SMALL)
     doc["name"] = "bench_study"
     doc["mission"] = str((SMALL.parent / doc["mission"]).resolve())
-    doc["budget"].update(population=population, generations=generations)
+    doc["budget"].update(population=population, generations=generations, ensemble=ensemble)
     doc["axes"]["seed"] = list(range(replicates))
     path = Path(directory) / "bench_study.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -110,14 +110,17 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replicates", type=int, default=3,
                         help="seed-axis values of the bench study (4 points each)")
-    parser.add_argument("--population", type=int, default=16)
-    parser.add_argument("--generations", type=int, default=4)
+    parser.add_argument("--population", type=int, default=32)
+    parser.add_argument("--generations", type=int, default=16)
+    parser.add_argument("--ensemble", type=int, default=4)
     args = parser.parse_args(argv)
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        study = _bench_study(tmp, args.replicates, args.population, args.generations)
+        study = _bench_study(tmp, args.replicates, args.population, args.generations,
+                             args.ensemble)
         print(f"bench study: {study.size} points (ci_small's grid x {args.replicates} seeds, "
-              f"population {args.population}, {args.generations} generations); load average "
+              f"population {args.population}, {args.generations} generations, K = "
+              f"{args.ensemble}); load average "
               f"before: {load[0]:.2f} on {os.cpu_count()} cores", flush=True)
         one = _run(study, 1, tmp)
         two = _run(study, 2, tmp)
@@ -138,10 +141,14 @@ def main(argv=None):
     efficiency = speedup / 2
     rows = [("bench study", two["point_s"])]
     if REALISTIC.is_dir():
-        walls = [json.loads(p.read_text())["run"]["wall_s"] for p in REALISTIC.glob("*.json")]
-        if walls:
-            rows.append((f"stern_pair_current ({len(walls)} points measured)",
-                         statistics.median(walls)))
+        runs = [json.loads(p.read_text())["run"] for p in REALISTIC.glob("*.json")]
+        if runs:
+            rows.append((f"stern_pair_current ({len(runs)} points of make study, wall)",
+                         statistics.median(r["wall_s"] for r in runs)))
+        cpu = [r["cpu_s"] for r in runs if "cpu_s" in r]
+        if cpu:
+            rows.append(("stern_pair_current (its CPU time: an unloaded core)",
+                         statistics.median(cpu)))
     for label, point_s in rows:
         ideal = _projection(point_s, 1.0, s["throughput_s"], two["startup_s"])
         real = _projection(point_s, efficiency, s["throughput_s"], two["startup_s"])

@@ -8,8 +8,8 @@ description: where to mount the stern pair, in currents from weak to strong
 mission: ../missions/tidal_turbine.yaml   # relative to this file; its vehicle (rsm.yaml)
 seed: 2026
 budget:
-  population: 32
-  generations: 20
+  population: 48
+  generations: 30
   ensemble: 4           # K truth plants per candidate (Latin hypercube over the block)
   validate: corners     # the answer checked on every corner of the block
   elite: 4

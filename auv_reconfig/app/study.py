@@ -300,13 +300,15 @@ def run_study(study, out, client=None, scheduler=None, workers=None, limit=None,
         with contextlib.ExitStack() as stack:
             if client is None:
                 client = stack.enter_context(dask_client(scheduler, workers))
-            n_workers = len(client.scheduler_info().get("workers", {}))
             first = todo[0]
             client.register_plugin(WarmKernels(first.vehicle, first.tasks[0]))
             computed = _compute(client, study, out, todo, done, failed, progress, log,
                                 tqdm(total=len(problems), initial=len(done), unit="point",
                                      desc=study.name, file=sys.stderr,
                                      disable=not progress, dynamic_ncols=True))
+        # The workers that computed a point now (a cluster may grow while it runs).
+        n_workers = len({done[p.point.id]["run"]["worker"] for p in todo
+                         if p.point.id in done})
     write_table(study, out, done)
     wall = time.perf_counter() - t0
     write_summary(study, out, done, {"computed": computed, "wall_s": wall,

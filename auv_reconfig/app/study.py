@@ -284,31 +284,32 @@ def run_study(study, out, client=None, scheduler=None, workers=None, limit=None,
     from tqdm import tqdm
 
     out = Path(out)
-    (out / POINTS).mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     problems = study.problems()
     done = load_done(out, study)
     before = len(done)
-    _write_atomic(out / "study.json", json.dumps(_study_doc(study), indent=1))
-    write_table(study, out, done)
     todo = [p for p in problems if p.point.id not in done]
     if limit is not None:
         todo = todo[:limit]
     log(f"study {study.name}: {len(problems)} points, {len(done)} done, {len(todo)} to compute")
     failed, computed, n_workers = [], 0, 0
-    if todo:
-        with contextlib.ExitStack() as stack:
-            if client is None:
-                client = stack.enter_context(dask_client(scheduler, workers))
+    with contextlib.ExitStack() as stack:
+        if todo and client is None:
+            # Before anything is written: an unreachable scheduler leaves no trace.
+            client = stack.enter_context(dask_client(scheduler, workers))
+        (out / POINTS).mkdir(parents=True, exist_ok=True)
+        _write_atomic(out / "study.json", json.dumps(_study_doc(study), indent=1))
+        write_table(study, out, done)
+        if todo:
             first = todo[0]
             client.register_plugin(WarmKernels(first.vehicle, first.tasks[0]))
             computed = _compute(client, study, out, todo, done, failed, progress, log,
                                 tqdm(total=len(problems), initial=len(done), unit="point",
                                      desc=study.name, file=sys.stderr,
                                      disable=not progress, dynamic_ncols=True))
-        # The workers that computed a point now (a cluster may grow while it runs).
-        n_workers = len({done[p.point.id]["run"]["worker"] for p in todo
-                         if p.point.id in done})
+            # The workers that computed a point now (a cluster may grow while it runs).
+            n_workers = len({done[p.point.id]["run"]["worker"] for p in todo
+                             if p.point.id in done})
     write_table(study, out, done)
     wall = time.perf_counter() - t0
     write_summary(study, out, done, {"computed": computed, "wall_s": wall,

@@ -5,8 +5,8 @@ What is tested and why
 Each row is one input a hostile-but-fair user might give ``auv-reconfig``: a
 vehicle or mission file with one defect (out of range, not finite, the wrong
 type, missing, a key written twice, random bytes, not UTF-8), a bad option of
-``optimize``, ``simulate``, ``mission``, ``report``, ``results``, ``faults`` or
-``bag``, a bad ``--perturb`` or ``--fault`` spec, a bag that is not one. The
+``optimize``, ``simulate``, ``mission``, ``report``, ``results``, ``faults``,
+``study`` or ``bag``, a bad ``--perturb`` or ``--fault`` spec, a bag that is not one. The
 command must exit with status 2 and write exactly one line on stderr (no
 traceback, no usage block) that names the file and/or the field and the value.
 
@@ -40,6 +40,7 @@ from auv_reconfig.recording import BagWriter
 REPO = Path(__file__).resolve().parent.parent
 RSM = REPO / "config" / "vehicles" / "rsm.yaml"
 MISSION = REPO / "config" / "missions" / "tidal_turbine.yaml"
+STUDY = REPO / "config" / "studies" / "ci_small.yaml"
 
 # Vehicle files: rsm.yaml with one edit (old text -> new text, old found exactly once).
 VEHICLES = {
@@ -123,6 +124,13 @@ def files(tmp_path_factory):
     for name, (old, new) in MISSIONS.items():
         out[f"m_{name}"] = tmp / f"m_{name}.yaml"
         out[f"m_{name}"].write_text(_edited(mission, old, new, name), encoding="utf-8")
+    study = _edited(STUDY.read_text(encoding="utf-8"), "mission: ../missions/tidal_turbine.yaml",
+                    f"mission: {MISSION}", "study")
+    out["s_ok"] = tmp / "s_ok.yaml"
+    out["s_ok"].write_text(study, encoding="utf-8")
+    out["s_twice"] = tmp / "s_twice.yaml"
+    out["s_twice"].write_text(_edited(study, "current_speed: [0.1, 0.3]",
+                                      "current_speed: [0.1, 0.1]", "study"), encoding="utf-8")
     out["random"] = tmp / "random.yaml"  # seeded: the same bytes every run
     out["random"].write_bytes(np.random.default_rng(12).bytes(4000))
     out["latin1"] = tmp / "latin1.yaml"
@@ -319,6 +327,18 @@ REFUSED = [
     row(["faults", "--thrusters", "nope", "--output-dir", "{tmp}/f2"], "--thrusters:",
         "'nope'", id="faults --thrusters unknown (before the study)"),
     row(["faults", "--mission", "{m_goal_1e12}"], "tasks[0].goal[0]:", "1000000000000.0"),
+    # -- study: the file and the options, before a cluster starts or a file is written --
+    row(["study"], "required", "file"),
+    row(["study", "{missing}"], "{missing}: file:", "cannot be read"),
+    row(["study", "{random}"], "{random}: file:", "binary file"),
+    row(["study", "{s_twice}"], "{s_twice}: axes.current_speed[1]:", "written twice"),
+    row(["study", "{s_ok}", "--workers", "0"], "--workers", "0"),
+    row(["study", "{s_ok}", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"],
+        "--workers:", "only for the local cluster"),
+    row(["study", "{s_ok}", "--scheduler", "bogus://x", "--output-dir", "{tmp}/st1"],
+        "--scheduler:", "bogus://x", id="study --scheduler of an unknown kind"),
+    row(["study", "{s_ok}", "--summary-only", "--output-dir", "{tmp}/st2"],
+        "--summary-only:", "no points computed", id="study --summary-only of nothing"),
     row(["frobnicate"], "unknown command", "'frobnicate'"),
 ]
 

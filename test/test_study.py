@@ -146,6 +146,14 @@ def test_bad_study_files_name_the_field(tmp_path, text, words):
         assert w in message, message
 
 
+def test_integers_as_people_write_them(tmp_path):
+    path = _write(tmp_path, BASE + "axes:\n  population: [6.4e1, 1e2]\n  seed: [0.0, 2]\n")
+    study = load_study(path)
+    assert study.axis("population").values == (64, 100)
+    assert study.axis("seed").values == (0, 2)
+    assert all(isinstance(v, int) for v in study.axis("population").values)
+
+
 def test_a_bad_study_is_one_line_and_exit_2(tmp_path):
     path = _write(tmp_path, BASE + "axes:\n  current_speed: [0.1, 0.1]\n")
     proc = subprocess.run([sys.executable, "-m", "auv_reconfig.app.cli", "study", str(path)],

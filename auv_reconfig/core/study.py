@@ -81,7 +81,7 @@ from .configuration import config_to_dict
 from .designs import optimize_static, score_design, test_set
 from .mission import load_mission
 from .optimizer import Scorer, optimize
-from .schema import ConfigError, Fields, load_yaml
+from .schema import ConfigError, Fields, check_int, load_yaml
 from .settings import ALGORITHMS, BUDGET_LIMITS, VALIDATION, OptimizerSettings
 from .uncertainty import SensorNoise
 
@@ -245,9 +245,7 @@ def _values(f, key, kind, lo=None, hi=None, choices=None):
                 raise ConfigError(f.source, item, "must be a finite number", v, True)
             v = _number(v)
         elif kind == "int":
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-                raise ConfigError(f.source, item, "must be an integer", v, True)
-            v = int(v)
+            v = check_int(v.item() if isinstance(v, np.generic) else v, f.source, item)
         elif not isinstance(v, str):
             raise ConfigError(f.source, item, "must be a string", v, True)
         if lo is not None and v < lo or hi is not None and v > hi:

@@ -81,6 +81,22 @@ def test_simulator_parameters(context):
         node.destroy_node()
 
 
+def test_new_configuration_clears_the_integral(context):
+    """Gains or tracking point changed: w restarts at 0; a new current estimate keeps it."""
+    node = make(ControllerNode, context)
+    try:
+        for name, value, cleared in (('current', [0.1, 0.0, 0.0], False),
+                                     ('ki', [0.1] * 6, True),
+                                     ('tracking_point', [0.2, 0.0, 0.0], True),
+                                     ('kp', [1.0] * 6, True)):
+            node.w[:] = [0.1, -0.2, 0.3, 0.0, 0.5, 0.0]
+            (ok,) = node.set_parameters([Parameter(name, value=value)])
+            assert ok.successful, ok.reason
+            assert (not node.w.any()) == cleared, (name, node.w)
+    finally:
+        node.destroy_node()
+
+
 def test_gain_change_gives_no_jump_in_command(context):
     """A gain and tracking-point change mid-flight moves the wrench gradually (blended)."""
     ctrl = make(ControllerNode, context, blend_time=1.0)

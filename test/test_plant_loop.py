@@ -100,6 +100,7 @@ def fly(mission, tasks, choose, lookahead=False):
                 _, cfg = seq.answer(config is not None, config, 'test', wall=0.0,
                                     t=plant.time)
                 plant.set_angle_targets(cfg.azimuth, cfg.elevation)
+                w = np.zeros(6)  # a new configuration clears the integral (controller node)
             elif action == 'lookahead':
                 ev = seq.lookahead_request(arg, plant.time, 0.0)
                 seq.lookahead_answer(arg, ev, True, choose(tasks[arg]), 'ahead', 0.0,
@@ -109,6 +110,7 @@ def fly(mission, tasks, choose, lookahead=False):
                 current = np.asarray(seq.task.current, dtype=float)
                 cfg = arg
                 plant.set_angle_targets(cfg.azimuth, cfg.elevation)
+                w = np.zeros(6)
         if seq.phase == 'done':
             return seq
         plant.step(u)

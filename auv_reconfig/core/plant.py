@@ -398,8 +398,12 @@ class NodeChain:
         self.k = 0
 
     def apply(self, config):
-        """Reconfigure live: new servo targets and gains (no blend: the rollout's idealisation)."""
+        """Reconfigure live: new servo targets and gains (no blend: the rollout's idealisation).
+
+        The integral restarts from zero, as in the controller node.
+        """
         self.config = config
+        self.w = np.zeros(6)
         self.plant.set_angle_targets(config.azimuth, config.elevation)
 
     def declare(self, index, fault):

@@ -14,7 +14,11 @@ integration, no windup), clamped to the vehicle file's ``integral_limit``. The
 saturation of step k is read from the command of step k, so the controller
 waits for it (at most ``command_wait`` s of wall time; then it integrates
 without the flag and counts the miss). A restart of time (simulator reset)
-clears w.
+clears w, and so does a new configuration (a change of ``kp``, ``kd``, ``ki``
+or ``tracking_point``): what one configuration integrated against the wrench
+it could not produce (four thrusters reach four of six directions) must not
+push the next one off its start, and every candidate the optimiser scored
+started from w = 0.
 
 Gains ``kp``, ``kd``, ``ki`` (6 each, 1/s², 1/s, 1/s³), ``tracking_point`` (3,
 m, body FRD) and the current estimate ``current`` (3, m/s, NED) are parameters,
@@ -133,6 +137,8 @@ class ControllerNode(SuiteNode):
         if 'command_wait' in new:
             self.command_wait = float(new['command_wait'])
         self.gains.set(target, self._now)
+        if any(name in new for name in ('kp', 'kd', 'ki', 'tracking_point')):
+            self.w[:] = 0.0
         self.get_logger().info(f'new kp, kd, ki, tracking point, current '
                                f'{np.round(target, 4).tolist()}, '
                                f'blended over {self.gains.duration} s from t = {self._now:.2f} s')

@@ -37,6 +37,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{package_name}']),
         (f'share/{package_name}', ['package.xml']),
         share('config', 'config/*.yaml'),
+        share('config', 'config/*.xml'),
         share('config/vehicles', 'config/vehicles/*.yaml'),
         share('config/missions', 'config/missions/*.yaml'),
         share('config/studies', 'config/studies/*.yaml'),

@@ -87,6 +87,7 @@ def _nodes(context):
                     namespace=namespace, output='screen', respawn=spec.respawn,
                     remappings=[names.NAMESPACED_CLOCK] if clock else [],
                     respawn_delay=suite.RESPAWN_DELAYS[0],
+                    additional_env=suite.dds_environment(share, os.environ),
                     parameters=[os.path.join(config, f'{spec.name}.yaml'),
                                 overrides[spec.name],
                                 {'use_sim_time': sim_time and spec.sim_time}])

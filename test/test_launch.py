@@ -162,3 +162,25 @@ def test_yaml_defaults_equal_the_declared_defaults():
                 continue
             assert key in declared, f'{s.name}.yaml: unknown parameter {key}'
             assert value == declared[key], f'{s.name}.{key}: {value} != {declared[key]}'
+
+
+def test_nodes_get_the_suite_dds_profile_unless_the_shell_names_one(launch_file, tmp_path,
+                                                                      monkeypatch):
+    """config/fastdds.xml: 50 ms heartbeats, given to every node unless the user has a file."""
+    import xml.etree.ElementTree as ET
+
+    profile = REPO.joinpath(*suite.DDS_PROFILE)
+    ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    period = ET.parse(profile).find('.//d:data_writer/d:times/d:heartbeatPeriod', ns)
+    assert int(period.find('d:sec', ns).text) == 0
+    assert int(period.find('d:nanosec', ns).text) == 50_000_000
+    for var in suite.DDS_PROFILE_VARIABLES:
+        monkeypatch.delenv(var, raising=False)
+    nodes, _ = _nodes(launch_file, tmp_path)
+    assert all(n.kwargs['additional_env'] == {'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
+               for n in nodes)
+    for var in suite.DDS_PROFILE_VARIABLES:
+        assert suite.dds_environment(REPO, {var: '/mine.xml'}) == {}
+    assert suite.dds_environment(tmp_path, {}) == {}  # a share folder without the file
+    installed = Path(bringup.install_prefix()) / 'share' / suite.PACKAGE
+    assert suite.dds_environment(installed, {}), 'make setup did not install config/fastdds.xml'

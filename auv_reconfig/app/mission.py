@@ -443,6 +443,7 @@ def run(args):
     env['ROS_DOMAIN_ID'] = str(domain_id())
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    env.update(suite.dds_environment(prefix / 'share' / PACKAGE, env))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the domain check's own node
     ns = args.namespace.strip('/')
     clock = f'/{ns}/clock' if args.namespaced_clock else names.CLOCK

@@ -40,6 +40,21 @@ SUITE = (
 )
 RESPAWN_DELAYS = (1.0, 2.0, 4.0, 8.0, 15.0, 30.0)  # s before the 1st, 2nd, ... restart
 
+DDS_PROFILE = ('config', 'fastdds.xml')  # under share/<package>: the suite's Fast DDS defaults
+DDS_PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def dds_environment(share_dir, environ):
+    """Variables that give the nodes the suite's Fast DDS profile (see config/fastdds.xml).
+
+    Empty when the environment already names a profile file (the user's wins) or the
+    installed share folder ``share_dir`` has none.
+    """
+    path = Path(share_dir).joinpath(*DDS_PROFILE)
+    if any(environ.get(v) for v in DDS_PROFILE_VARIABLES) or not path.is_file():
+        return {}
+    return {DDS_PROFILE_VARIABLES[0]: str(path)}
+
 
 def spec(name):
     """The NodeSpec called ``name``."""

@@ -151,6 +151,7 @@ class Recorder(SuiteNode):
                                                    datetime.now(UTC).isoformat()})
         self._subs = {}  # name -> (subscription, type, (reliability, durability))
         self.last_message = time.monotonic()
+        self.taken = 0  # messages taken from DDS (duplicates included)
         self._recent = {}  # name -> last payloads, for de-duplication after a resubscribe
         self._dedupe_until = {}
         for name, type_name in self._wanted.items():
@@ -236,6 +237,7 @@ class Recorder(SuiteNode):
 
     def _on_message(self, name, data):
         now = time.time_ns()
+        self.taken += 1
         self.last_message = time.monotonic()
         recent = self._recent.setdefault(name, deque(maxlen=8))
         if self._dedupe_until.get(name, 0.0) > self.last_message and data in recent:
@@ -247,18 +249,22 @@ class Recorder(SuiteNode):
             self.bag.add_topic(name, self._subs[name][1], offered)
         self.bag.write(name, data, now)
 
-    def drain(self, executor, drain=1.5, quiet=0.1):
+    def drain(self, executor, drain=1.8, quiet_spins=5, spin=0.02):
         """After a stop: take what DDS still holds, so an acknowledged publisher is complete.
 
         Goes on while a publisher of a recorded topic is still in the graph (it may
-        be sending its last messages as it closes) and until ``quiet`` s passed
-        without a message; ``drain`` s at most in all.
+        be sending its last messages as it closes) and until ``quiet_spins`` waits of
+        ``spin`` s in a row took no message; ``drain`` s at most in all. Quiet is
+        counted in empty waits, not in wall time, so a recorder the scheduler leaves
+        waiting on a loaded machine still takes the messages queued meanwhile.
         """
         end = time.monotonic() + drain
-        self.last_message = time.monotonic()
+        idle = 0
         while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
-            if time.monotonic() - self.last_message >= quiet and not self._publishers_left():
+            before = self.taken
+            executor.spin_once(timeout_sec=spin)
+            idle = idle + 1 if self.taken == before else 0
+            if idle >= quiet_spins and not self._publishers_left():
                 break
 
     def _publishers_left(self):

@@ -89,12 +89,16 @@ class SuiteNode(Node):
         for srv in list(self.services):
             self.destroy_service(srv)
         end = time.monotonic() + ACK_WAIT
+        unacked = []
         for pub in list(self.publishers):
-            left = end - time.monotonic()
-            if left <= 0:
-                break
+            left = max(0.0, end - time.monotonic())
             try:
-                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+                if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    unacked.append(pub.topic_name)
             except Exception:  # noqa: BLE001 - best effort: a closing node must not raise
                 break
+        if unacked:
+            self.get_logger().warning(
+                f'closing with messages not acknowledged within {ACK_WAIT} s on: '
+                f'{", ".join(sorted(unacked))}')
         self.write_counts()

@@ -567,10 +567,10 @@ def _integrate(S, b):
 
 
 @nb.njit(**INLINE)
-def _wrenches(S, b, n, rows):
-    """τ₀ = B_truth T (thrust now) and τ_a = B_truth ε u (where the lag tends)."""
+def _wrenches(S, b, n, rows, first):  # noqa: N803
+    """Rows first..first+2 of τ₀ = B_truth T (thrust now) and τ_a = B_truth ε u (its goal)."""
     _, _, eff, _, _, _, bt, _, rt, ru = rows[:10]
-    for i in range(6):
+    for i in range(first, first + 3):
         s0 = 0.0
         sa = 0.0
         for j in range(n):
@@ -766,14 +766,22 @@ def _account(S, nt, first):  # noqa: N803
 
 
 @nb.njit(**JIT)
-def _rk_first(S, nt):  # noqa: N803
-    """The thrust wrenches τ₀, τ_a and RK4's first stage (k1 at x with τ₀)."""
+def _thrust_wrenches(S, nt):  # noqa: N803
+    """The thrust wrenches τ₀ = B T and τ_a = B ε u of every lane (B the truth's)."""
     n = len(nt)
     rows = _nrows(n)
+    for b in range(W):  # in two halves: with 8 thrusters all six rows are too big to unroll
+        _wrenches(S, b, n, rows, 0)
+    for b in range(W):
+        _wrenches(S, b, n, rows, 3)
+
+
+# The RK4 stages do not depend on the thruster count: compiled once for every vehicle.
+@nb.njit(**JIT)
+def _rk_first(S):  # noqa: N803
+    """RK4 stage 1: k1 at x with τ₀ -> KS; XT = x + dt/2 k1."""
     dt = S[C_DT]
     for b in range(W):
-        _wrenches(S, b, n, rows)
-    for b in range(W):  # apart: with 8 thrusters one loop body is too big for LLVM to unroll
         _derivative(S, b, X, TR, -1.0)
         for i in range(12):
             o = b + i * W
@@ -794,20 +802,27 @@ def _rk_mid(S, e, h):  # noqa: N803
 
 
 @nb.njit(**JIT)
-def _rk_last(S, nt):  # noqa: N803
-    """RK4 stage 4 and the update of x, the thrust lag, the stop checks; returns lanes stopped."""
-    n = len(nt)
-    rows = _nrows(n)
-    eff, rt, ru = rows[2], rows[8], rows[9]
+def _rk_last(S):  # noqa: N803
+    """RK4 stage 4 and the step: x += dt/6 (k1 + 2 k2 + 2 k3 + k4)."""
     dt = S[C_DT]
     ef = S[C_EF]
-    new = 0
     for b in range(W):
         _trig(S, b, XT, TRX)
         _derivative(S, b, XT, TRX, ef)
         for i in range(12):
             o = b + i * W
             S[o + X] = S[o + X] + dt / 6.0 * (S[o + KS] + S[o + D])
+
+
+@nb.njit(**JIT)
+def _lag_and_check(S, nt):  # noqa: N803
+    """The thrust after the step's exact lag, then the stop checks; returns the lanes stopped."""
+    n = len(nt)
+    rows = _nrows(n)
+    eff, rt, ru = rows[2], rows[8], rows[9]
+    ef = S[C_EF]
+    new = 0
+    for b in range(W):
         for j in range(n):
             a = S[b + eff + j * W] * S[b + ru + j * W]
             S[b + rt + j * W] = a + (S[b + rt + j * W] - a) * ef
@@ -919,10 +934,12 @@ def _block(blk, nt, lp, sh, ref, noise, out, final, prof):  # noqa: C901
         if timed:
             c0 = _cycles()
             prof[blk, PROF_METRICS] += c0 - c1
-        _rk_first(S, nt)
+        _thrust_wrenches(S, nt)
+        _rk_first(S)
         _rk_mid(S, eh, 0.5 * dt)
         _rk_mid(S, eh, dt)
-        new = _rk_last(S, nt)
+        _rk_last(S)
+        new = _lag_and_check(S, nt)
         if timed:
             c1 = _cycles()
             prof[blk, PROF_DYNAMICS] += c1 - c0

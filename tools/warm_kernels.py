@@ -72,6 +72,8 @@ def main(argv=None):
     t0 = time.perf_counter()
     if "--vector-only" in argv:
         vector_kernels()
+        print(f"warm_kernels: vectorised rollout ready ({time.perf_counter() - t0:.1f} s)",
+              flush=True)
         return 0
     if "--scalar-only" in argv:
         scalar_kernels()

@@ -869,7 +869,7 @@ PROF_FIELDS = 8
 
 # -- one block over the whole task -------------------------------------------------------------
 @nb.njit(**JIT)
-def _block(blk, nt, lp, sh, ref, noise, out, final, prof):  # noqa: C901
+def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
     n = len(nt)
     umin, _, _, t0, _, _, _, _, rt, ru, _, rst, _, _, _, _, end = _nrows(n)
     S = np.empty(end)  # noqa: N806
@@ -907,8 +907,8 @@ def _block(blk, nt, lp, sh, ref, noise, out, final, prof):  # noqa: C901
             v = ref[s, k]
             for b in range(W):
                 S[C_REF + k * W + b] = v
-        cpd = math.cos(ref[s, 5])
-        spd = math.sin(ref[s, 5])
+        cpd = yaw[s, 0]
+        spd = yaw[s, 1]
         for b in range(W):
             S[C_CPD + b] = cpd
             S[C_SPD + b] = spd
@@ -971,8 +971,13 @@ def _block(blk, nt, lp, sh, ref, noise, out, final, prof):  # noqa: C901
 @nb.njit(parallel=True, **JIT)
 def _run(nt, lp, sh, ref, noise, out, final, prof):
     """All blocks of a call, in parallel over blocks."""
+    # cos ψ_d, sin ψ_d of every step (libm, as the scalar kernel), once for all blocks.
+    yaw = np.empty((ref.shape[0], 2))
+    for s in range(ref.shape[0]):
+        yaw[s, 0] = math.cos(ref[s, 5])
+        yaw[s, 1] = math.sin(ref[s, 5])
     for blk in nb.prange(lp.shape[0]):
-        _block(np.int64(blk), nt, lp, sh, ref, noise, out, final, prof)
+        _block(np.int64(blk), nt, lp, sh, ref, yaw, noise, out, final, prof)
 
 
 # -- the call ------------------------------------------------------------------------------------

@@ -139,10 +139,10 @@ N_SHARED = NSR // W  # C_REF: the step's η_d, η̇_d, η̈_d; C_CPD, C_SPD: cos
 def _nrows(n):
     """Offsets of the per-lane rows that depend on the thruster count n (constants per n).
 
-    Parameters: UMIN, UMAX, EFF, T0 (n each), PM (n × 6), BW (6 × n: B Wᵀ W), BT (6 × n),
-    H (n × n); state: T (thrust), U (command), G, ST (bound state −1/0/1), Y, Z (n each),
-    LM (the factor L, n × n), DINV (1/D, n rows, then D, n rows). Returns them and
-    the end of the rows.
+    Parameters: UMIN, UMAX, EFF, T0 (n each), PM (n × 6), BW (6 × n: B[j, i] w_j², for
+    BᵀW²τ_d), BT (6 × n), H (n × n); state: T (thrust), U (command), G, ST (bound state
+    −1/0/1), Y, Z (n each), LM (the factor L, n × n), DINV (1/D, n rows, then D, n rows).
+    Returns them and the end of the rows.
     """
     umin = NFR
     umax = umin + n * W

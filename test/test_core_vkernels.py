@@ -203,7 +203,7 @@ def test_ise_limit_stops_the_same_lanes_at_the_same_step(missions):
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 def test_divergent_and_nan_candidates_are_diverged_and_do_not_disturb_their_block(missions):
-    """Gains that overflow (1e300) and a NaN genome: NaN from the first step, diverged."""
+    """Gains that overflow (1e300), a NaN genome, a start 150 m off: diverged, no crash."""
     mission = missions["rsm"]
     vehicle = mission.vehicle
     n = vehicle.thrusters.n
@@ -221,6 +221,11 @@ def test_divergent_and_nan_candidates_are_diverged_and_do_not_disturb_their_bloc
     alone = Rollout(vehicle, task, kernel="vector").run(np.vstack([good[:3], good[3:]]))
     for name in ("ise", "energy", "final"):
         assert_array_equal(np.delete(getattr(vec, name), [3, 4], axis=0), getattr(alone, name))
+    # 150 m off the reference: past the divergence error at once, for every lane.
+    far = initial_state(task, np.zeros(3)) + np.r_[150.0, np.zeros(11)]
+    vec, sca = _both(vehicle, task, good, x0=far)
+    assert vec.diverged.all() and (vec.steps_done == 1).all()
+    _assert_agree(vec, sca, task.steps)
 
 
 def _mixed_batch(missions):

@@ -355,7 +355,11 @@ def _control(S, b):
 
 @nb.njit(**INLINE)
 def _pinv(S, b, n, rows):
-    """Pseudo-inverse u = Pm τ_d -> U; OUTS = 1 when it violates a bound (running lanes)."""
+    """Pseudo-inverse u = Pm τ_d -> U; OUTS = 1 when it reaches a bound (running lanes).
+
+    At a bound counts as outside, as in ``kernels.allocate`` (a command at its bound is
+    saturated): the active set then confirms the bound or releases it.
+    """
     umin, umax, _, _, pm, _, _, _, _, ru = rows[:10]
     out = False
     for i in range(n):
@@ -363,7 +367,7 @@ def _pinv(S, b, n, rows):
         for j in range(6):
             acc += S[b + pm + (i * 6 + j) * W] * S[b + TAUD + j * W]
         S[b + ru + i * W] = acc
-        out = out | (acc < S[b + umin + i * W]) | (acc > S[b + umax + i * W])
+        out = out | (acc <= S[b + umin + i * W]) | (acc >= S[b + umax + i * W])
     o = 1.0 if out & (S[b + DONE] == 0.0) else 0.0
     S[b + OUTS] = o
     return o

@@ -8,9 +8,11 @@ What is tested and why
   station-keeping tasks of the tidal-turbine mission cut to a few seconds,
   random genomes from the search bounds (most of them saturate) plus the
   vehicles' own configurations (which track), on the nominal plant and on
-  perturbed ensembles with sensor noise, with a thruster fault the allocator
-  does not know about, with initial thrust and integral state, and with the
-  ISE limit stopping lanes.
+  perturbed ensembles with sensor noise, with thruster faults (weak, dead,
+  stuck servos) the allocator does or does not know about, with initial
+  thrust and integral state (the integral action must have moved), and with
+  the ISE limit stopping lanes. A command exactly at its bound is saturated
+  in both kernels (the integral action frozen).
 
   Lanes that never saturate must agree to 1e-9 relative in every metric and
   in the final state (measured ~1e-14: the same arithmetic up to
@@ -26,6 +28,9 @@ What is tested and why
 * Determinism and batch independence, bitwise: the same numbers on 1 and 2
   numba threads, for any permutation of the batch and for any subset of it
   (which changes the blocks and the padding lanes around each lane).
+* ``kernel="auto"`` (Rollout's and the optimiser's default) is the vectorised
+  kernel; a trace, which only the scalar kernel writes, falls back to it, and
+  so does auto when ``vkernels`` cannot be imported.
 * The branch-free sin/cos and angle wrap against the library functions.
 
 A slow test checks that the stages' lane loops compile to packed (SIMD)
@@ -34,6 +39,7 @@ instructions. No ROS is imported.
 
 import math
 import re
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -167,6 +173,44 @@ def test_matches_scalar_kernel_with_a_fault_the_allocator_does_not_know(missions
         vec, sca = _both(vehicle, task, genomes, health=health, known_health=known)
         tight, saturating = _assert_agree(vec, sca, task.steps)
         assert tight + saturating >= 8
+    # A dead thruster and a servo stuck where it was, both known (after detection).
+    dead = ThrusterHealth.healthy(n).with_fault(
+        n - 1, ThrusterFault(names[n - 1], "dead", efficiency=0.0), 0.0, 0.0).with_fault(
+        0, ThrusterFault(names[0], "stuck"), 0.5, 0.1)
+    vec, sca = _both(vehicle, task, genomes, health=dead)
+    assert (vec.final[:, 12 + n - 1] == 0.0).all()  # no thrust from the dead one
+    tight, saturating = _assert_agree(vec, sca, task.steps)
+    assert tight + saturating >= 8
+
+
+def test_a_command_at_its_bound_is_saturated_as_in_the_scalar_kernel(missions):
+    """A known-dead thruster whose lower bound is 0: its command sits at the bound each step.
+
+    ``kernels.allocate`` counts a command at its bound as saturated (the controller node
+    reads saturation off the commands), so every step saturates and the integral action
+    stays frozen at w0; the vectorised allocation must say the same.
+    """
+    mission = missions["rsm"]
+    vehicle = mission.vehicle
+    n = vehicle.thrusters.n
+    task = _short(mission.task("survey"), 2.0)
+    health = ThrusterHealth.healthy(n).with_fault(
+        0, ThrusterFault(vehicle.thrusters.names[0], "dead", efficiency=0.0), 0.0, 0.0)
+    genomes = _population(vehicle, 4, seed=20)
+    w0 = np.array([0.01, -0.02, 0.0, 0.0, 0.0, 0.005])
+    results = []
+    for kernel in ("vector", "scalar"):
+        rollout = Rollout(vehicle, task, kernel=kernel)
+        u_min = rollout.ctrl.u_min.copy()
+        u_min[0] = 0.0
+        rollout.ctrl = rollout.ctrl._replace(u_min=u_min)
+        results.append(rollout.run(genomes, health=health, w0=w0))
+    vec, sca = results
+    assert (sca.saturation == 1.0).all()
+    assert_array_equal(vec.saturation, sca.saturation)
+    for r in (vec, sca):
+        assert_array_equal(r.final[:, 12 + n:], np.broadcast_to(w0, (genomes.shape[0], 6)))
+    _assert_agree(vec, sca, task.steps)
 
 
 @pytest.mark.parametrize("vehicle_name", ["rsm", "heavy"])
@@ -181,7 +225,11 @@ def test_matches_scalar_kernel_from_a_given_state_thrust_and_integral(missions, 
     thrust0 = np.linspace(-5.0, 8.0, n)
     w0 = np.array([0.05, -0.02, 0.01, 0.0, 0.0, 0.03])
     vec, sca = _both(vehicle, task, genomes, x0=x0, thrust0=thrust0, w0=w0)
-    _assert_agree(vec, sca, task.steps)
+    tight, _ = _assert_agree(vec, sca, task.steps)
+    # The integral action ran on lanes compared to 1e-9: their w moved away from w0.
+    unsaturated = (sca.saturation == 0) & ~sca.diverged
+    assert tight >= 1
+    assert (np.abs(sca.final[unsaturated, 12 + n:] - w0).max(axis=1) > 1e-6).any()
     # thrust0 really is the start: with it the first step's energy differs from starting at
     # the first command (NaN thrust0).
     later = Rollout(vehicle, task, kernel="vector").run(genomes, x0=x0, w0=w0)
@@ -267,6 +315,36 @@ def test_a_lane_does_not_depend_on_its_neighbours_or_padding(missions):
         part = Rollout(vehicle, task, kernel="vector").run(genomes[subset])
         for name in ("ise", "energy", "steps_done", "final", "max_error"):
             assert_array_equal(getattr(part, name), getattr(full, name)[subset], err_msg=name)
+
+
+def test_auto_is_the_vectorised_kernel_and_a_trace_falls_back_to_the_scalar(missions,
+                                                                            monkeypatch):
+    """Rollout's and the optimiser's default kernel; the trace only the scalar one writes.
+
+    Without ``vkernels`` (it failed to import) auto is the scalar kernel.
+    """
+    import auv_reconfig.core as core
+    from auv_reconfig.core.optimizer import Scorer
+
+    mission = missions["rsm"]
+    vehicle = mission.vehicle
+    task = _short(mission.task("survey"), 2.0)
+    genomes = _population(vehicle, 9, seed=21)
+    auto = Rollout(vehicle, task)
+    assert auto.kernel == "vector"
+    assert Scorer(vehicle, task, OptimizerSettings()).rollout.kernel == "vector"
+    _assert_same(auto.run(genomes), Rollout(vehicle, task, kernel="vector").run(genomes))
+    # A trace (log_index >= 0) is written by the scalar kernel only: auto gives its trace.
+    c = genomes.shape[0] - 1  # one of the vehicle's own configurations: it flies the task
+    trace = auto.run(genomes, log_index=c)
+    want = Rollout(vehicle, task, kernel="scalar").run(genomes, log_index=c)
+    _assert_same(trace.result, want.result)
+    assert trace.t.size == want.t.size == task.steps
+    for name in ("eta", "nu", "thrust", "command", "tau_d", "saturated"):
+        assert_array_equal(getattr(trace, name), getattr(want, name), err_msg=name)
+    monkeypatch.delattr(core, "vkernels")
+    monkeypatch.setitem(sys.modules, "auv_reconfig.core.vkernels", None)
+    assert Rollout(vehicle, task).kernel == "scalar"
 
 
 def test_empty_batch_is_a_no_op(missions):

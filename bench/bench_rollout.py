@@ -5,10 +5,10 @@ the load average is printed at the start and the end; compare the ratios):
 
 * vehicle-steps/s of the population-vectorised kernel (``kernel="vector"``)
   and of the scalar kernel (``kernel="scalar"``), each on all numba threads
-  and on one, for three populations on the survey task of the tidal-turbine
-  mission (800 steps at 20 Hz): 64 random genomes within the vehicle's search
-  bounds (most of them saturate), 64 late-GA genomes (the best of a short
-  optimisation, perturbed: they rarely saturate) and the 64 random ones on the
+  and on one, for three populations on the whole survey task of the
+  tidal-turbine mission (its steps are printed): 64 random genomes within the
+  vehicle's search bounds (most of them saturate), 64 late-GA genomes (the
+  best of a short optimisation, perturbed: they rarely saturate) and the 64 random ones on the
   K = 8 ensemble of the robust search (512 lanes, sensor noise). Kernels are
   timed alternately through ``Rollout.run`` (packing included), medians;
 * the same for a plain per-vehicle numpy loop of the same model written the

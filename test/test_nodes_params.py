@@ -97,6 +97,33 @@ def test_new_configuration_clears_the_integral(context):
         node.destroy_node()
 
 
+def test_fault_injection_service_names_what_is_wrong(context):
+    """The simulator's inject_fault: unknown thruster, kind or value refused in one line."""
+    from auv_reconfig_interfaces.srv import InjectFault
+
+    node = make(SimulatorNode, context, dt=0.02)
+
+    def call(**fields):
+        return node._on_inject(InjectFault.Request(**fields), InjectFault.Response())
+
+    try:
+        bad = call(thruster='nope', kind='dead')
+        assert not bad.success and "request.thruster: no thruster 'nope'" in bad.message
+        assert 'bow_vertical' in bad.message  # the names it has
+        bad = call(thruster='bow_vertical', kind='broken')
+        assert not bad.success and bad.message.startswith('request.kind: must be one of')
+        assert 'clear' in bad.message and "'broken'" in bad.message
+        bad = call(thruster='bow_vertical', kind='efficiency', efficiency=1.5)
+        assert not bad.success and bad.message.startswith('request.efficiency: ')
+        assert '1.5' in bad.message
+        assert call(thruster='bow_vertical', kind='efficiency', efficiency=0.5).success
+        assert node.plant.health.efficiency[2] == 0.5
+        assert call(thruster='bow_vertical', kind='clear').success
+        assert node.plant.health.efficiency[2] == 1.0
+    finally:
+        node.destroy_node()
+
+
 def test_gain_change_gives_no_jump_in_command(context):
     """A gain and tracking-point change mid-flight moves the wrench gradually (blended)."""
     ctrl = make(ControllerNode, context, blend_time=1.0)

@@ -154,17 +154,22 @@ class ThrusterHealth:
 
 
 def parse_fault(thrusters, name, kind, value=None, azimuth_deg=None, elevation_deg=None,
-                field="fault"):
-    """A ThrusterFault from user input, checked against the thruster set; ValueError if bad."""
+                field="fault", other_kinds=(), value_name="value"):
+    """A ThrusterFault from user input, checked against the thruster set; ValueError if bad.
+
+    ``other_kinds``: further words the caller accepts (named in the error, e.g. "clear");
+    ``value_name``: what the caller's input calls the efficiency value.
+    """
     if name not in thrusters.names:
         raise ValueError(f"{field}.thruster: no thruster {name!r} (thrusters: "
                          f"{', '.join(thrusters.names)})")
     if kind not in KINDS:
-        raise ValueError(f"{field}.kind: must be one of {', '.join(KINDS)}, got {kind!r}")
+        raise ValueError(f"{field}.kind: must be one of {', '.join((*KINDS, *other_kinds))}, "
+                         f"got {kind!r}")
     if kind == "efficiency":
         if value is None or isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not 0.0 <= float(value) <= 1.0:
-            raise ValueError(f"{field}.value: the remaining thrust fraction must be a number in "
+            raise ValueError(f"{field}.{value_name}: the remaining thrust fraction must be a number in "
                              f"[0, 1], got {value!r}")
         return ThrusterFault(name, kind, efficiency=float(value))
     if kind == "stuck_at":

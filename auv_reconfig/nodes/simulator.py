@@ -377,7 +377,8 @@ class SimulatorNode(SuiteNode):
                 fault = parse_fault(self.vehicle.thrusters, str(request.thruster), kind,
                                     value=float(request.efficiency),
                                     azimuth_deg=float(request.azimuth_deg),
-                                    elevation_deg=float(request.elevation_deg), field='request')
+                                    elevation_deg=float(request.elevation_deg), field='request',
+                                    other_kinds=('clear',), value_name='efficiency')
                 i = self.plant.inject_fault(fault)
         except ValueError as exc:
             response.success = False

@@ -169,8 +169,8 @@ def parse_fault(thrusters, name, kind, value=None, azimuth_deg=None, elevation_d
     if kind == "efficiency":
         if value is None or isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not 0.0 <= float(value) <= 1.0:
-            raise ValueError(f"{field}.{value_name}: the remaining thrust fraction must be a number in "
-                             f"[0, 1], got {value!r}")
+            raise ValueError(f"{field}.{value_name}: the remaining thrust fraction must be a "
+                             f"number in [0, 1], got {value!r}")
         return ThrusterFault(name, kind, efficiency=float(value))
     if kind == "stuck_at":
         i = thrusters.names.index(name)

@@ -22,7 +22,6 @@ times (ns since the UNIX epoch), so replay reproduces the recorded timing.
 """
 
 import time
-from collections import deque
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from auv_reconfig.recording import BagError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
+from auv_reconfig.recording.overlap import Overlap
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
 from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
@@ -152,8 +152,7 @@ class Recorder(SuiteNode):
         self._subs = {}  # name -> (subscription, type, (reliability, durability))
         self.last_message = time.monotonic()
         self.taken = 0  # messages taken from DDS (duplicates included)
-        self._recent = {}  # name -> last payloads, for de-duplication after a resubscribe
-        self._dedupe_until = {}
+        self._overlap = Overlap()  # what a resubscription delivers again (recorded once)
         for name, type_name in self._wanted.items():
             if type_name is not None:
                 self._subscribe(name, type_name, [])
@@ -174,8 +173,9 @@ class Recorder(SuiteNode):
         """(Re)subscribe ``name`` with the QoS its publishers need.
 
         A replacement subscription is created before the old one goes, and for a
-        short while messages equal to one just recorded are dropped: the overlap
-        and a latched (transient local) sample would otherwise be recorded twice.
+        short while the messages it delivers that were just recorded, in the order
+        they were recorded, are dropped: the overlap and a latched (transient local)
+        history would otherwise be recorded twice.
         """
         qos = adapted_qos(offered, self._depth)
         key = (qos.reliability, qos.durability)
@@ -193,7 +193,7 @@ class Recorder(SuiteNode):
         if current is not None:
             if current[0] is not None:
                 self.destroy_subscription(current[0])
-            self._dedupe_until[name] = time.monotonic() + 1.0
+            self._overlap.resubscribed(name, time.monotonic())
             self.get_logger().info(f'{name}: resubscribed as {key[0].name.lower()}, '
                                    f'{key[1].name.lower()} to match its publishers')
         self._subs[name] = (sub, type_name, key)
@@ -239,10 +239,8 @@ class Recorder(SuiteNode):
         now = time.time_ns()
         self.taken += 1
         self.last_message = time.monotonic()
-        recent = self._recent.setdefault(name, deque(maxlen=8))
-        if self._dedupe_until.get(name, 0.0) > self.last_message and data in recent:
+        if self._overlap.is_copy(name, data, self.last_message):
             return
-        recent.append(data)
         if name not in self.bag.topics:
             offered = [profile_to_dict(i.qos_profile)
                        for i in self.get_publishers_info_by_topic(name)]

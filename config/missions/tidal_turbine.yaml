@@ -14,7 +14,8 @@ turbine:                          # drawn in reports
 optimizer:                        # budget the supervisor asks for at each task change
   population: 64
   generations: 40
-  deadline: 10.0                  # s of wall clock
+  deadline: 30.0                  # wall s for an answer the vehicle holds station for (the first
+                                  # task); look-ahead answers get what fits in the task flying
   seed: 7
 tasks:
   - name: transit

@@ -18,7 +18,9 @@ default ``runs/<UTC time>`` under the launching shell's directory, printed at
 start).
 
 When the supervisor exits the launch shuts down; when it exits with an error
-(mission aborted or failed, bad input) ``ros2 launch`` exits non-zero too.
+(mission aborted or failed, bad input) ``ros2 launch`` exits non-zero too. The
+nodes get the suite's Fast DDS profile (``config/fastdds.xml``) unless the shell
+names a profile file.
 """
 
 import os

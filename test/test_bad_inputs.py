@@ -76,7 +76,7 @@ MISSIONS = {
     "dt_0": ("    speed: 0.7\n", "    speed: 0.7\n    dt: 0\n"),
     "duration_1e6": ("duration: 45.0", "duration: 1e6"),
     "speed_twice": ("    speed: 0.7\n", "    speed: 0.7\n    speed: 0.8\n"),
-    "deadline_1e9": ("deadline: 10.0 ", "deadline: 1e9 "),
+    "deadline_1e9": ("deadline: 30.0 ", "deadline: 1e9 "),
     "population_2": ("population: 64", "population: 2"),
     "rotor_radius_text": ("rotor_radius: 4.0", "rotor_radius: four"),
     "hover_1h": ("duration: 45.0", "duration: 3600.0"),  # valid at 20 Hz, not at 1 kHz

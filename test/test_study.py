@@ -40,6 +40,7 @@ import pytest
 
 from auv_reconfig.app.common import UsageError
 from auv_reconfig.app.study import (
+    HOLD_ENV,
     KILL_ONCE_ENV,
     POINTS,
     dask_client,
@@ -474,7 +475,10 @@ def test_an_interrupted_study_resumes_without_recomputing(reference, tmp_path):
     cmd = [sys.executable, "-m", "auv_reconfig.app.cli", "study", str(SMALL), "--output-dir",
            str(out), "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen([*cmd, "--workers", "1"], cwd=REPO, env=env,
+    # Points after the first wait for a gate that never opens: the interruption comes
+    # with points left to compute however fast the machine is.
+    held = {**env, HOLD_ENV: str(tmp_path / "gate")}
+    proc = subprocess.Popen([*cmd, "--workers", "1"], cwd=REPO, env=held,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 240  # a guard against a hang, not a measurement

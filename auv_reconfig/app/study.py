@@ -58,6 +58,9 @@ TABLE = "points.csv"
 # Fault injection for the tests: the first point to start on any worker writes this
 # file (its id and the worker's pid) and kills its own worker process.
 KILL_ONCE_ENV = "AUV_RECONFIG_STUDY_KILL_ONCE"
+# Interruption for the tests: every point but the first to start waits until this
+# file exists, so a study is certainly interrupted with points left to compute.
+HOLD_ENV = "AUV_RECONFIG_STUDY_HOLD"
 DESIGN_LABELS = {"baseline": "the vehicle's fixed design",
                  "reconfigured": "per-task reconfiguration (robust GA)",
                  "static": "best static configuration for the mission (robust GA)"}
@@ -131,11 +134,25 @@ def _kill_once(point_id):
     os.kill(os.getpid(), signal.SIGKILL)
 
 
+def _hold():
+    gate = os.environ.get(HOLD_ENV)
+    if not gate:
+        return
+    try:
+        os.close(os.open(f"{gate}.first", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        return  # the first point runs
+    except FileExistsError:
+        pass
+    while not os.path.exists(gate):
+        time.sleep(0.05)
+
+
 def run_point(problem):
     """One point on a worker: its result (``core.study.solve``) and how it ran."""
     import numba
 
     _kill_once(problem.point.id)
+    _hold()
     # Thread-local in numba: set in the thread that runs the point.
     numba.set_num_threads(1)
     t0, c0 = time.perf_counter(), time.thread_time()

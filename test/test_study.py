@@ -478,8 +478,11 @@ def test_an_interrupted_study_resumes_without_recomputing(reference, tmp_path):
     # Points after the first wait for a gate that never opens: the interruption comes
     # with points left to compute however fast the machine is.
     held = {**env, HOLD_ENV: str(tmp_path / "gate")}
+    # SIGINT as in a terminal, even when this test runs where it is ignored (a background
+    # job of a non-interactive shell).
     proc = subprocess.Popen([*cmd, "--workers", "1"], cwd=REPO, env=held,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 240  # a guard against a hang, not a measurement
         while not list((out / POINTS).glob("*.json")) and proc.poll() is None:
@@ -492,7 +495,7 @@ def test_an_interrupted_study_resumes_without_recomputing(reference, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, stdout + stderr
-    assert "interrupted" in stderr
+    assert "interrupted" in stderr and "Traceback" not in stdout + stderr
     _, alive = psutil.wait_procs(children, timeout=60)
     assert not alive, alive  # no worker left running
     first = _stamps(out)

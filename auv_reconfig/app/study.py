@@ -206,7 +206,30 @@ def dask_client(scheduler=None, workers=None):
                       scheduler_kwargs={"dashboard": False,
                                         "dashboard_address": "127.0.0.1:0"},
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-        yield client
+        try:
+            yield client
+        except BaseException:
+            # Ctrl-C or an error: a point may compute for minutes, and closing the cluster
+            # would wait for it. Its result is lost anyway (never half written).
+            _kill_workers(cluster)
+            raise
+
+
+def _kill_workers(cluster):
+    """SIGKILL the local cluster's worker processes, their nannies told not to restart them."""
+    import psutil  # a dependency of distributed
+
+    procs = []
+    for nanny in list(cluster.workers.values()):
+        with contextlib.suppress(AttributeError):
+            nanny.close_gracefully()  # (only sets a status: safe from this thread)
+        with contextlib.suppress(AttributeError, psutil.Error, TypeError):
+            worker = psutil.Process(nanny.pid)
+            procs += [worker, *worker.children(recursive=True)]
+    for proc in procs:
+        with contextlib.suppress(psutil.Error):
+            proc.kill()
+    psutil.wait_procs(procs, timeout=10)
 
 
 # -- files ---------------------------------------------------------------------------------

@@ -257,20 +257,20 @@ def _trig(S, b, src, dst):
 
 
 @nb.njit(**INLINE)
+def _rotation(cphi, sphi, cth, sth, cpsi, spsi):
+    """R(φ, θ, ψ) (body to NED, Fossen's zyx) from the angles' cosines and sines, row by row."""
+    return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
+            spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
+            -sth, cth * sphi, cth * cphi)
+
+
+@nb.njit(**INLINE)
 def _control(S, b):
     """``kernels.computed_torque`` on the measured rows XM/TRM: τ_d -> TAUD, e -> ERR."""
     cphi, sphi = S[b + TRM], S[b + TRM + W]
     cth0, sth = S[b + TRM + 2 * W], S[b + TRM + 3 * W]
     cpsi, spsi = S[b + TRM + 4 * W], S[b + TRM + 5 * W]
-    r00 = cpsi * cth0
-    r01 = -spsi * cphi + cpsi * sth * sphi
-    r02 = spsi * sphi + cpsi * cphi * sth
-    r10 = spsi * cth0
-    r11 = cpsi * cphi + sphi * sth * spsi
-    r12 = -cpsi * sphi + sth * spsi * cphi
-    r20 = -sth
-    r21 = cth0 * sphi
-    r22 = cth0 * cphi
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth0, sth, cpsi, spsi)
     e0, e1, e2 = S[b + XM], S[b + XM + W], S[b + XM + 2 * W]
     n0, n1, n2 = S[b + XM + 6 * W], S[b + XM + 7 * W], S[b + XM + 8 * W]
     w0, w1, w2 = S[b + XM + 9 * W], S[b + XM + 10 * W], S[b + XM + 11 * W]
@@ -509,15 +509,7 @@ def _metrics(S, b, n, rt):
     cphi, sphi = S[b + TR], S[b + TR + W]
     cth, sth = S[b + TR + 2 * W], S[b + TR + 3 * W]
     cpsi, spsi = S[b + TR + 4 * W], S[b + TR + 5 * W]
-    r00 = cpsi * cth
-    r01 = -spsi * cphi + cpsi * sth * sphi
-    r02 = spsi * sphi + cpsi * cphi * sth
-    r10 = spsi * cth
-    r11 = cpsi * cphi + sphi * sth * spsi
-    r12 = -cpsi * sphi + sth * spsi * cphi
-    r20 = -sth
-    r21 = cth * sphi
-    r22 = cth * cphi
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth, sth, cpsi, spsi)
     e0, e1, e2 = S[b + X], S[b + X + W], S[b + X + 2 * W]
     phi, theta, psi = S[b + X + 3 * W], S[b + X + 4 * W], S[b + X + 5 * W]
     rp0, rp1, rp2 = S[b + RP], S[b + RP + W], S[b + RP + 2 * W]
@@ -596,15 +588,7 @@ def _derivative(S, b, src, tr, e):  # noqa: N803
     cphi, sphi = S[b + tr], S[b + tr + W]
     cth, sth = S[b + tr + 2 * W], S[b + tr + 3 * W]
     cpsi, spsi = S[b + tr + 4 * W], S[b + tr + 5 * W]
-    r00 = cpsi * cth
-    r01 = -spsi * cphi + cpsi * sth * sphi
-    r02 = spsi * sphi + cpsi * cphi * sth
-    r10 = spsi * cth
-    r11 = cpsi * cphi + sphi * sth * spsi
-    r12 = -cpsi * sphi + sth * spsi * cphi
-    r20 = -sth
-    r21 = cth * sphi
-    r22 = cth * cphi
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth, sth, cpsi, spsi)
     u, v, w = S[b + src + 6 * W], S[b + src + 7 * W], S[b + src + 8 * W]
     p, q, r = S[b + src + 9 * W], S[b + src + 10 * W], S[b + src + 11 * W]
     vc0, vc1, vc2 = S[b + VC], S[b + VC + W], S[b + VC + 2 * W]

@@ -124,8 +124,9 @@ def files(tmp_path_factory):
     for name, (old, new) in MISSIONS.items():
         out[f"m_{name}"] = tmp / f"m_{name}.yaml"
         out[f"m_{name}"].write_text(_edited(mission, old, new, name), encoding="utf-8")
-    study = _edited(STUDY.read_text(encoding="utf-8"), "mission: ../missions/tidal_turbine.yaml",
-                    f"mission: {MISSION}", "study")
+    study = _edited(STUDY.read_text(encoding="utf-8"),
+                    "mission: ../missions/tidal_turbine_short.yaml",
+                    f"mission: {MISSION.with_name('tidal_turbine_short.yaml')}", "study")
     out["s_ok"] = tmp / "s_ok.yaml"
     out["s_ok"].write_text(study, encoding="utf-8")
     out["s_twice"] = tmp / "s_twice.yaml"

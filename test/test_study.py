@@ -528,3 +528,77 @@ def test_a_killed_worker_costs_only_its_attempt(reference, tmp_path, monkeypatch
     assert int(killed_pid) != docs[point_id]["run"]["pid"]  # another process computed it
     for pid, doc in docs.items():
         assert doc["result"] == reference["docs"][pid]["result"], pid
+
+
+# -- the README's commands, as a user types them -------------------------------------------
+
+
+def _same_results(out, reference):
+    docs = _results(out)
+    assert set(docs) <= set(reference["docs"])
+    for pid, doc in docs.items():
+        assert doc["result"] == reference["docs"][pid]["result"], pid
+    return docs
+
+
+@pytest.mark.slow
+def test_readme_study_commands_run_as_written(reference, tmp_path, ros_env):
+    """The PATH script in a fresh shell after ``source tools/env.sh``, each README form.
+
+    The spawned Dask workers import the main script again: an unguarded script ran
+    the command once more in each of them and the nannies failed to start.
+    """
+    import readme
+
+    work = readme.workdir(tmp_path)
+    two = readme.run("auv-reconfig study config/studies/ci_small.yaml --workers 2 "
+                     "--output-dir ci_small_2w", work, ros_env)
+    assert two.returncode == 0, two.stdout + two.stderr
+    assert "(4 of 4 points, 4 computed now" in two.stdout
+    assert len(_same_results(work / "ci_small_2w", reference)) == 4
+    default = readme.run("auv-reconfig study config/studies/ci_small.yaml", work, ros_env)
+    assert default.returncode == 0, default.stdout + default.stderr
+    assert len(_same_results(work / "results" / "studies" / "ci_small", reference)) == 4
+    part = readme.run("auv-reconfig study config/studies/ci_small.yaml --limit 2 "
+                      "--output-dir ci_small_part --no-progress", work, ros_env)
+    assert part.returncode == 0, part.stdout + part.stderr
+    assert len(_same_results(work / "ci_small_part", reference)) == 2
+    summary = readme.run("auv-reconfig study config/studies/ci_small.yaml --summary-only "
+                         "--output-dir ci_small_part", work, ros_env)
+    assert summary.returncode == 0, summary.stdout + summary.stderr
+    assert "from 2 of 4 points" in summary.stdout
+    assert "**Partial**: 2 points" in (work / "ci_small_part" / "summary.md").read_text()
+
+
+@pytest.mark.slow
+def test_readme_study_on_an_existing_scheduler(reference, tmp_path, ros_env):
+    """``--scheduler tcp://127.0.0.1:8786``: a cluster started beforehand, as the README says."""
+    import readme
+    from distributed import LocalCluster
+
+    work = readme.workdir(tmp_path)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      scheduler_port=8786, dashboard_address=None,
+                      worker_dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"},
+                      scheduler_kwargs={"dashboard": False,
+                                        "dashboard_address": "127.0.0.1:0"}):
+        proc = readme.run("auv-reconfig study config/studies/ci_small.yaml --scheduler "
+                          "tcp://127.0.0.1:8786", work, ros_env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert len(_same_results(work / "results" / "studies" / "ci_small", reference)) == 4
+
+
+def test_every_script_guards_its_entry_point():
+    """A script's command runs under ``if __name__ == '__main__'`` only (spawned workers)."""
+    import ast
+
+    scripts = [p for p in (REPO / "scripts").iterdir() if p.is_file()]
+    scripts += sorted((REPO / "bench").glob("*.py")) + sorted((REPO / "tools").glob("*.py"))
+    assert scripts
+    for path in scripts:
+        tree = ast.parse(path.read_text(), str(path))
+        # What runs the command: main(), console(), sys.exit(...) at the top level.
+        calls = [n for n in tree.body if isinstance(n, ast.Expr)
+                 and isinstance(n.value, ast.Call)
+                 and ast.unparse(n.value.func) in ("main", "console", "sys.exit")]
+        assert not calls, f"{path.name}: the command runs at import, line {calls[0].lineno}"

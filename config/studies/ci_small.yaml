@@ -1,14 +1,15 @@
-# The smallest study worth running: four points, a tiny budget, one short task.
-# `make test` runs it on a local cluster with one and with two workers and checks that
-# both give the same result, bit for bit; a few seconds of computing per point.
+# The smallest study worth running: four points, a tiny budget, two short tasks (so
+# per-task reconfiguration has a static design to beat). `make test` runs it on a local
+# cluster with one and with two workers and checks that both give the same result, bit
+# for bit; about a second of computing per point.
 name: ci_small
 description: stern pair mounted 10 cm further aft or not, in a weak and a fair current
-mission: ../missions/tidal_turbine.yaml   # relative to this file; its vehicle (rsm.yaml)
-tasks: [hub_hover]
+mission: ../missions/tidal_turbine_short.yaml   # relative to this file; its vehicle (rsm.yaml)
+tasks: [transit, hub_hover]
 seed: 13
 budget:
   population: 8
-  generations: 2
+  generations: 4
   ensemble: 2
   validate: none        # no corner check of the answer: it costs more than the search here
   adversarial: 0

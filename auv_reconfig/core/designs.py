@@ -36,15 +36,26 @@ from .optimizer import (
 from .uncertainty import Ensemble, corners
 
 TEST_SEED = 424242  # the held-out draws' seed: no search uses it
+SELECT_SEED = 515151  # the plants restarts are compared on (with the corners)
 
 
 def held(vehicle, config, genes="angles"):
-    """``vehicle`` whose search bounds hold ``config``'s thruster angles."""
+    """``vehicle`` whose search bounds hold ``config``'s ``genes``.
+
+    ``genes``: "angles" (every thruster's) or "tracking_point" (r_p: a
+    configuration applied while a task flies must not move the point the task's
+    reference is for).
+    """
     n = vehicle.thrusters.n
     lower, upper = vehicle.search.lower.copy(), vehicle.search.upper.copy()
     x = config.to_vector()
     if genes == "angles":
         lower[:2 * n] = upper[:2 * n] = x[:2 * n]
+    elif genes == "tracking_point":
+        rp = slice(2 * n + 18, 2 * n + 21)
+        lower[rp] = upper[rp] = x[rp]
+    else:
+        raise ValueError(f"genes: must be angles or tracking_point, got {genes!r}")
     return dataclasses.replace(vehicle, search=SearchBounds(lower=lower, upper=upper))
 
 
@@ -125,17 +136,28 @@ def test_set(vehicle, draws=32, seed=TEST_SEED):
                        vehicle.uncertainty.sensor_noise)
 
 
-def score_design(vehicle, task, config, settings, tests):
+def selection_plants(vehicle, settings):
+    """The plants a search's restarts are compared on: K draws plus every corner.
+
+    Drawn from ``SELECT_SEED``, which no search uses, and never the test set.
+    """
+    draws = Ensemble.draw(vehicle, settings.ensemble, SELECT_SEED, settings.sampling)
+    return Ensemble.of((*draws.members, *corners(vehicle.uncertainty, vehicle.thrusters.n)),
+                       vehicle.uncertainty.sensor_noise)
+
+
+def score_design(vehicle, task, config, settings, tests, health=None):
     """A design's figures on ``task``: nominal, and over the plants of ``tests``.
 
     Returns a JSON-ready dict: nominal RMS (tracking point and bow), energy and
     objective; the test set's mean and worst RMS, worst bow RMS, mean energy and
-    the number of plants on which control was lost.
+    the number of plants on which control was lost. ``health``: the thrusters'
+    (known and true) health, e.g. a contingency's dead thruster.
     """
-    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
+    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1), health=health)
     x = config.to_vector()[None]
     nom = s.fitness(x)[0]
-    r = s.rollout.run(x, ensemble=tests)
+    r = s.rollout.run(x, ensemble=tests, health=health)
     from .optimizer import lane_objectives
 
     _, _, _, lost, energy = lane_objectives(r, s.rollout.steps, s.settings)
@@ -157,4 +179,4 @@ def config_summary(config):
 
 
 __all__ = ["Population", "config_summary", "gains_only", "held", "optimize_static",
-           "score_design", "test_set"]
+           "score_design", "selection_plants", "test_set"]

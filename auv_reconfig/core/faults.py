@@ -313,9 +313,12 @@ class FaultDetector:
             self._slot = (self._slot + 1) % self.window
             seen = np.sum(np.isfinite(self._ratio), axis=0)
             enough = seen >= (self.window + 1) // 2
-            filled = np.where(enough[None, :], self._ratio, 1.0)  # all-NaN columns: no verdict
-            with np.errstate(all="ignore"):
-                median = np.nanmedian(filled, axis=0)
+            # The median of each column's finite samples (np.nanmedian's, without its
+            # masked-array path, which cost a millisecond per step): NaNs sort last.
+            ordered = np.sort(self._ratio, axis=0)
+            k = np.maximum(seen, 1)
+            cols = np.arange(ordered.shape[1])
+            median = 0.5 * (ordered[(k - 1) // 2, cols] + ordered[k // 2, cols])
             self.estimate = np.where(enough, median, self.estimate)
             for i in np.flatnonzero(enough & (self.estimate < self.efficiency_threshold)):
                 low = self._ratio[:, i][self._ratio[:, i] < self.efficiency_threshold]

@@ -4,6 +4,18 @@ Tasks chain: a transit or station keeping without ``start`` begins where the
 previous task ends, and every task must begin within 0.5 m and 5° of the
 previous end (a jump in the reference would be scored as tracking error).
 
+A mission flies its *plan* (``core.plan``, written by ``auv-reconfig plan``): the
+``plan`` block gives its budget and file, ``search_rate_hz`` the rate every
+search flies the tasks at (the plan's and the live refinements'; default the
+mission's ``control_rate_hz``). A task's ``tolerance`` (m, default the
+mission's ``tolerance``, default 0.1 m, the study's lost-control rule) is the
+tracking RMS above which the mission is called degraded::
+
+    search_rate_hz: 20.0
+    tolerance: 0.03
+    plan: {file: ../plans/tidal_turbine.yaml, population: 64, generations: 40,
+           ensemble: 8, restarts: 3}
+
 A mission may schedule thruster faults (a test of the vehicle's fault
 handling; the supervisor injects them into the simulated plant)::
 
@@ -18,13 +30,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .faults import ScheduledFault, parse_fault
+from .plan import load_plan_budget
 from .schema import ConfigError, Fields, load_yaml
-from .settings import BUDGET_LIMITS, OptimizerSettings
+from .settings import BUDGET_LIMITS, LOST_RMS, OptimizerSettings
 from .tasks import POSITION_LIMIT, check_continuity, load_task
 from .vehicle import load_vehicle
 
-_MISSION_FIELDS = {"name", "description", "vehicle", "control_rate_hz", "turbine", "optimizer",
-                   "tasks", "faults"}
+_MISSION_FIELDS = {"name", "description", "vehicle", "control_rate_hz", "search_rate_hz",
+                   "turbine", "optimizer", "plan", "tolerance", "tasks", "faults"}
 _FAULT_FIELDS = {"task", "time", "thruster", "kind", "value", "azimuth_deg", "elevation_deg"}
 _OPTIMIZER_FIELDS = {"population", "generations", "deadline", "seed"}
 _TURBINE_FIELDS = {"hub", "rotor_radius", "axis_deg", "seabed_depth"}
@@ -42,6 +55,10 @@ class Mission:
     vehicle_path: str
     turbine: dict = field(default_factory=dict)
     faults: tuple = ()  # ScheduledFault, in the order given
+    search_rate_hz: float = 20.0  # the rate every search flies the tasks at
+    plan_budget: object = None  # plan.PlanBudget
+    plan_file: str = None  # as written in the file (relative to it), or None
+    tolerances: dict = field(default_factory=dict)  # task name -> RMS tolerance, m
 
     def task(self, name):
         """The task called ``name``."""
@@ -71,11 +88,18 @@ def load_mission(path, vehicle_path=None):
                 key, default, lo=BUDGET_LIMITS[key][1], hi=BUDGET_LIMITS[key][2])
             for key, default in (("population", 64), ("generations", 40), ("deadline", 10.0),
                                  ("seed", 0))})
+    search_rate = f.float("search_rate_hz", rate, lo=1.0, hi=1000.0)
+    plan_budget, plan_file = load_plan_budget(f.sub("plan", {}))
+    default_tolerance = f.float("tolerance", LOST_RMS, lo=0.001, lo_open=False, hi=100.0)
+    tolerances = {}
     tasks = []
     for i, tf in enumerate(f.items("tasks")):
         previous = tasks[-1] if tasks else None
-        task = load_task(tf, default_dt=1.0 / rate,
+        tolerance = tf.float("tolerance", default_tolerance, lo=0.001, hi=100.0)
+        task = load_task(Fields({k: v for k, v in tf.data.items() if k != "tolerance"},
+                                tf.source, tf.prefix), default_dt=1.0 / rate,
                          start=previous.end_pose()[:3] if previous else None)
+        tolerances[task.name] = tolerance
         if previous is not None:
             check_continuity(previous, task, path, i)
         tasks.append(task)
@@ -88,7 +112,8 @@ def load_mission(path, vehicle_path=None):
     faults = tuple(load_fault(ff, vehicle, tasks) for ff in f.items("faults", []))
     return Mission(name=f.str("name"), vehicle=vehicle, tasks=tuple(tasks), budget=budget,
                    source=str(path), vehicle_path=str(vehicle_path), turbine=turbine,
-                   faults=faults)
+                   faults=faults, search_rate_hz=search_rate, plan_budget=plan_budget,
+                   plan_file=plan_file, tolerances=tolerances)
 
 
 def load_turbine(f):

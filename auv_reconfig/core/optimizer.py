@@ -57,7 +57,7 @@ from scipy.stats import qmc
 from .configuration import PropulsionConfig
 from .packs import problem_arrays
 from .rollout import Rollout
-from .settings import ALGORITHMS, OptimizerSettings  # noqa: F401 - re-exported
+from .settings import ALGORITHMS, LOST_RMS, OptimizerSettings  # noqa: F401 - re-exported
 from .uncertainty import Ensemble, corners
 
 RMS_SCALE = 0.1  # m
@@ -69,7 +69,6 @@ DIVERGENCE_PENALTY = 1.0e3
 TRUNCATE_FACTOR = 10.0
 # Lost control (a lane): diverged, or worse than the inspection tolerance, or saturated
 # most of the time, or rolled / pitched beyond what an inspection AUV may.
-LOST_RMS = 0.1  # m
 LOST_SATURATION = 0.5
 LOST_ATTITUDE = math.radians(30.0)
 # Lane-steps per evaluation chunk: about 0.1 s of rollout on two cores.

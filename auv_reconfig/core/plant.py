@@ -25,6 +25,7 @@ Frames and units: η NED (m, rad), ν body FRD (m/s, rad/s), T N, angles rad.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -440,13 +441,21 @@ class NodeChain:
         return e, result.saturated
 
 
-def fly_task(vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None):
+def fly_task(vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None,
+             estimate=None):
     """The node chain in-process over a whole task: what the distributed loop computes.
 
     From state ``x0`` (12,) and thrust ``thrust0`` (N,), or, when None, the
-    rollout's convention of thrust starting at its first command. Returns
-    (plant, TaskMetrics).
+    rollout's convention of thrust starting at its first command; ``estimate``
+    the controller's current estimate (default: the task's planned current, the
+    plant's). Returns (plant, TaskMetrics).
     """
+    if estimate is not None:
+        planned = np.asarray(task.current, dtype=float)
+        p = perturbation or Perturbation.nominal(vehicle.thrusters.n)
+        perturbation = replace(p, current_error=np.asarray(p.current_error, dtype=float)
+                               + planned - np.asarray(estimate, dtype=float))
+        task = replace(task, current=tuple(float(v) for v in estimate))
     chain = NodeChain(vehicle, task, config, x0, thrust0, perturbation, w0)
     ref_p, ref_v, ref_a = task.reference()
     for k in range(task.steps):

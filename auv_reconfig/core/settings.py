@@ -14,6 +14,10 @@ AGGREGATES = ("mean_worst", "cvar")
 SAMPLING = ("lhs", "uniform", "corners", "mixed")
 VALIDATION = ("corners", "none")
 
+# A task flown with a larger tracking RMS than this lost control (the study's rule, and a
+# mission task's default tolerance), m: ten times a 1 cm inspection accuracy.
+LOST_RMS = 0.1
+
 # field: (type, lowest, highest)
 BUDGET_LIMITS = {
     "population": (int, 4, 10000),

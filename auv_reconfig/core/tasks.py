@@ -156,6 +156,58 @@ class Task:
         return replace(self, start=tuple(float(v) for v in start))
 
 
+# A quintic x(τ) = 10τ³ − 15τ⁴ + 6τ⁵ peaks at |ẍ| = 10/√3 · d / T².
+_QUINTIC_PEAK = 10.0 / np.sqrt(3.0)
+MIN_TRANSFER = 1.0  # s, the shortest transfer
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """A smooth move of the tracking point's pose from ``p0`` to ``p1`` (6,) between tasks.
+
+    When a configuration with another tracking point is applied at a task change,
+    the new point is off the task's start pose; holding the start there would ask
+    the controller for a step. The transfer instead starts where the new point is
+    and reaches the start with zero velocity and acceleration at both ends (a
+    quintic in each coordinate, heading wrapped), as fast as ``accel`` m/s² (and
+    rad/s² in heading) allows, and holds it afterwards.
+    """
+
+    t0: float
+    duration: float
+    p0: tuple
+    p1: tuple
+
+    @classmethod
+    def between(cls, t0, p0, p1, accel=MAX_ACCEL):
+        """The transfer from pose ``p0`` to ``p1`` starting at ``t0`` s."""
+        p0 = np.asarray(p0, dtype=float)
+        p1 = np.asarray(p1, dtype=float)
+        d = p1 - p0
+        d[3:] = wrap_angle(d[3:])
+        reach = max(float(np.linalg.norm(d[:3])), float(np.max(np.abs(d[3:]))))
+        duration = max(MIN_TRANSFER, float(np.sqrt(_QUINTIC_PEAK * reach / accel)))
+        return cls(float(t0), duration, tuple(p0), tuple(p0 + d))
+
+    def at(self, t):
+        """(pose, velocity, acceleration) (6,) each at ``t`` s (``p1`` at rest after the end)."""
+        p0, p1 = np.asarray(self.p0), np.asarray(self.p1)
+        tau = min(max((t - self.t0) / self.duration, 0.0), 1.0)
+        x = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+        xd = 30 * tau ** 2 * (1 - tau) ** 2 / self.duration
+        xdd = 60 * tau * (1 - tau) * (1 - 2 * tau) / self.duration ** 2
+        if tau >= 1.0:
+            xd = xdd = 0.0
+        pose = p0 + (p1 - p0) * x
+        pose[3:] = wrap_angle(pose[3:])
+        return pose, (p1 - p0) * xd, (p1 - p0) * xdd
+
+    @property
+    def end(self):
+        """When the tracking point is at ``p1``, s."""
+        return self.t0 + self.duration
+
+
 def _profile(t, length, speed, ramp):
     """Normalised path parameter λ(t) ∈ [0, 1] with λ̇, λ̈ (smoothstep speed ramps)."""
     lam = np.ones_like(t)

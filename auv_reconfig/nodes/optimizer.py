@@ -1,4 +1,10 @@
-"""Optimizer node: serves ``~/reconfigure`` with the GA of ``core.optimizer``.
+"""Optimizer node: serves ``~/reconfigure``, the live refinement of ``core.refinement``.
+
+A request names the configuration to refine (a mission's plan entry, or what
+flies): the GA of ``core.optimizer`` searches from it at the request's
+``search_rate_hz``, then the baseline and the search's best are scored at the
+task's own rate on the same plants, and the answer is the refinement only when
+it wins there (``improved``), else the baseline: never worse than what was given.
 
 The service callback runs in its own reentrant callback group on a
 ``MultiThreadedExecutor``, so while the GA works (compiled rollouts that release
@@ -17,8 +23,8 @@ request is validated before any work (task fields through the mission loader's
 rules, thruster count and angle bounds of ``current`` against this node's
 vehicle, the vehicle name, the budget through ``settings.BUDGET_LIMITS``); a
 bad one gets ``success = false`` and a message naming the field. An answer
-whose best configuration diverges or loses control on the nominal model is
-``success = false`` too, with the reason.
+whose configuration diverges on the nominal model is ``success = false`` too,
+with the reason.
 
 Busy policy: one optimisation at a time. A request arriving while one runs is
 refused at once (``success = false``, ``message = 'busy: optimising <task>
@@ -40,6 +46,7 @@ from rclpy.executors import MultiThreadedExecutor
 from std_srvs.srv import Trigger
 
 from auv_reconfig.core import optimizer as core_optimizer
+from auv_reconfig.core.refinement import refine
 from auv_reconfig.core.settings import (
     AGGREGATES,
     ALGORITHMS,
@@ -165,7 +172,7 @@ class OptimizerNode(SuiteNode):
 
     # -- service -------------------------------------------------------------------
     def _validate(self, request):
-        """(task, config, settings, health, x0) of a request; ValueError naming the field."""
+        """(task, config, settings, health, x0, search rate); ValueError naming the field."""
         if request.vehicle and request.vehicle != self.vehicle.name:
             raise ValueError(f'vehicle: this optimizer simulates {self.vehicle.name!r}, got '
                              f'{request.vehicle!r}')
@@ -190,7 +197,11 @@ class OptimizerNode(SuiteNode):
             ensemble=int(request.ensemble) or int(p['ensemble']),
             beta=float(request.beta) or float(p['beta']),
             **{k: p[k] for k in _SETTINGS})
-        return task, current, settings, health, (x0 or None)
+        rate = float(request.search_rate_hz)
+        if rate and not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
+            raise ValueError(f'search_rate_hz: must be 0 (the task\'s rate) or in [1, 1000] Hz, '
+                             f'got {rate}')
+        return task, current, settings, health, (x0 or None), rate
 
     def _on_cancel(self, request, response):
         busy = self._busy
@@ -226,7 +237,7 @@ class OptimizerNode(SuiteNode):
     def _optimise(self, request, response):
         t0 = time.monotonic()
         try:
-            task, current, settings, health, x0 = self._validate(request)
+            task, current, settings, health, x0, search_rate = self._validate(request)
         except ValueError as exc:
             response.success = False
             response.message = f'invalid request: {exc}'
@@ -256,43 +267,49 @@ class OptimizerNode(SuiteNode):
 
         numba.set_num_threads(self._threads())  # per calling thread: set where the GA runs
         try:
-            result = core_optimizer.optimize(self.vehicle, task, current, settings,
-                                             progress=progress, cancel=self._cancel,
-                                             cache=self.cache, health=health, x0=x0)
+            ref = refine(self.vehicle, task, current, settings, search_rate,
+                         progress=progress, cancel=self._cancel, cache=self.cache,
+                         health=health, x0=x0,
+                         hold_tracking_point=bool(request.hold_tracking_point))
         except ValueError as exc:
             response.success = False
             response.message = f'optimisation failed: {exc}'
             self.get_logger().error(response.message)
             return response
-        best = result.best.renamed(f'{task.name}_optimised')
-        fb, fc = result.best_fitness, result.current_fitness
+        result = ref.search
+        best = ref.config.renamed(f'{task.name}_refined' if ref.improved else current.name)
+        fb, fc = ref.refined_fitness if ref.improved else ref.baseline_fitness, \
+            ref.baseline_fitness
         response.chosen = cv.config_to_msg(best, PropulsionConfig)
+        response.improved = bool(ref.improved)
         response.chosen_fitness = cv.fitness_to_msg(fb, TaskFitness)
         response.current_fitness = cv.fitness_to_msg(fc, TaskFitness)
-        response.chosen_ensemble = cv.ensemble_to_msg(result.best_ensemble, EnsembleFitness)
-        response.current_ensemble = cv.ensemble_to_msg(result.current_ensemble,
-                                                       EnsembleFitness)
+        response.chosen_ensemble = cv.ensemble_to_msg(
+            ref.refined_ensemble if ref.improved else ref.baseline_ensemble, EnsembleFitness)
+        response.current_ensemble = cv.ensemble_to_msg(ref.baseline_ensemble, EnsembleFitness)
+        response.candidate_ensemble = cv.ensemble_to_msg(ref.refined_ensemble, EnsembleFitness)
         response.generations_done = int(result.generations_done)
         response.stopped_by = result.stopped_by
         response.evaluations = int(result.evaluations)
-        response.wall_time = float(result.wall_time)
+        response.wall_time = float(ref.wall_time)
         response.cached = bool(result.cached)
-        old, new = result.current_ensemble.objective, result.best_ensemble.objective
-        summary = (f'{task.name}: objective {old:.4g} -> {new:.4g}, rms '
-                   f'{fc.rms:.4f} -> {fb.rms:.4f} m nominal, worst '
-                   f'{result.best_ensemble.worst_rms:.4f} m over '
-                   f'{result.best_ensemble.members} plants, in '
-                   f'{result.generations_done} generations ({result.evaluations} evaluations, '
-                   f'{result.wall_time:.2f} s, stopped by {result.stopped_by}'
+        rate = f'{search_rate:g} Hz search, ' if search_rate else ''
+        summary = (f'{task.name}: objective {ref.baseline_score:.4g} (given) -> '
+                   f'{ref.refined_score:.4g} (search\'s best) at {1.0 / task.dt:g} Hz on '
+                   f'{ref.check_plants} plants, worst rms {ref.baseline_ensemble.worst_rms:.4f}'
+                   f' -> {ref.refined_ensemble.worst_rms:.4f} m; '
+                   f'{"refined" if ref.improved else "the given configuration kept"}; '
+                   f'{rate}{result.generations_done} generations ({result.evaluations} '
+                   f'evaluations, {ref.wall_time:.2f} s, stopped by {result.stopped_by}'
                    f'{", cached" if result.cached else ""})')
         if fb.diverged:
             response.success = False
-            response.message = ('no usable configuration: the best found diverges on the '
-                                f'nominal model; {summary}')
+            response.message = ('no usable configuration: it diverges on the nominal model; '
+                                f'{summary}')
             self.get_logger().error(response.message)
             return response
         response.success = True
-        response.message = summary + ('; warning: it still loses control on the nominal model'
+        response.message = summary + ('; warning: it loses control on the nominal model'
                                       if fb.lost else '')
         self.get_logger().info(response.message)
         return response

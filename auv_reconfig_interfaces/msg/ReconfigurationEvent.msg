@@ -3,14 +3,24 @@
 std_msgs/Header header
 string task_name
 uint32 task_index
-# Why: "task_change" (hold and ask), "look_ahead" (asked while the previous task flew),
-# "fault" (a thruster failed: re-allocation, then re-optimisation of the rest of the task)
-# or "cache".
+# Why: "task_change" (the task's configuration applied at the task change),
+# "look_ahead" (a refinement asked for while the previous task flew), "fault" (a thruster
+# failed: the plan's contingency, then a refinement of the rest of the task).
 string trigger
-# False when the optimizer failed, timed out or was absent; the old configuration stays.
+# What flies (or was asked about): "plan" (the mission plan's configuration), "refined"
+# (a live refinement that beat it on the same plants), "contingency" (the plan's answer
+# to this thruster fault), "current".
+string source
+# False when the optimizer failed, timed out or was absent (the plan flies).
 bool success
 bool applied
 string message
+# Objectives on the same plants at the flying rate: the baseline (plan or contingency) and
+# the refinement (NaN when there was no answer).
+float64 baseline_objective
+float64 refined_objective
+# Control steps from a fault's detection to the contingency's application (fault only).
+int32 steps_to_apply
 PropulsionConfig old_config
 PropulsionConfig new_config
 # Predicted score of both configurations on the coming task (optimizer's rollout).

@@ -32,7 +32,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from auv_reconfig.app.study import WarmKernels, dask_client, run_study  # noqa: E402
+from auv_reconfig.app.cluster import WarmKernels, dask_client  # noqa: E402
+from auv_reconfig.app.study import run_study  # noqa: E402
 from auv_reconfig.core.schema import load_yaml  # noqa: E402
 from auv_reconfig.core.study import load_study  # noqa: E402
 

@@ -3,27 +3,31 @@
   ros__parameters:
     use_sim_time: true
     mission_file: config/missions/tidal_turbine.yaml
+    vehicle_file: ''                            # '' = the mission's vehicle
+    plan_file: ''                               # '' = the mission's own plan
     initial_configuration: ''                   # name, configuration YAML, or '' = baseline
     control_rate_hz: 50.0                       # Hz, = 1 / the simulator's dt (0: the mission's)
     task_count: 0                               # 0: every task
-    lookahead: true                             # ask for task k+1 while task k flies
+    lookahead: true                             # refine task k+1's plan while task k flies
     lookahead_tolerance: 0.5                    # m
     lookahead_margin: 0.7                       # share of the task's remaining wall time
+    max_deadline: 30.0                          # wall s a refinement may take at most
     ensemble: 0                                 # 0: the optimizer's default
     beta: 0.0                                   # 0: the optimizer's default
     faults: ['']                                # '<thruster>[=<kind>[:<value>]]@<task>:<s>'
-    optimizer_wait: 60.0                        # wall s for the service to appear
-    optimizer_timeout: 120.0                    # wall s for an answer
+    optimizer_grace: 10.0                       # wall s after a request's deadline
     parameter_timeout: 10.0                     # wall s for a set_parameters answer
     settle_time: 1.5                            # sim s, >= controller blend_time
     start_tolerance: 0.05                       # m
-    settle_speed: 0.01                          # m/s: at rest below this speed ...
-    settle_rate: 0.01                           # rad/s: ... and this angular rate
+    settle_speed: 0.02                          # m/s: at rest below this speed ...
+    settle_rate: 0.02                           # rad/s: ... and this angular rate
     settle_timeout: 30.0                        # sim s: start anyway
+    transfer_accel: 0.1                         # m/s^2: a new tracking point to the start
     angle_tolerance_deg: 0.5                    # deg
     status_rate_hz: 2.0                         # Hz of sim time
-    abort_error: 20.0                           # m
+    abort_error: 20.0                           # m: above, the mission failed
     max_task_rms: 0.5                           # m: above, the mission failed
+    degrade_factor: 2.0                         # x the test-set worst RMS: above, degraded
     wait_for_recorder: false                    # the bring-up sets it when it records
     recorder_wait: 60.0                         # wall s
     results_file: ''

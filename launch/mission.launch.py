@@ -6,8 +6,11 @@ the same description ``auv-reconfig mission`` (``auv_reconfig/app/mission.py``)
 runs, so the two cannot drift. Set the DDS isolation (ROS_AUTOMATIC_DISCOVERY_RANGE,
 ROS_DOMAIN_ID) in the shell.
 
-Arguments: ``mission`` (mission YAML); ``vehicle`` (vehicle YAML, default: the
-one the mission names, so every node simulates the same vehicle);
+Arguments: ``mission`` (mission YAML); ``plan`` (the mission plan ``auv-reconfig
+plan`` writes; default: the mission's own); ``tasks`` (fly only the first N
+tasks, 0 = all: ``tasks:=1`` tries the suite in about a minute); ``vehicle``
+(vehicle YAML, default: the one the mission names, so every node simulates the
+same vehicle; another vehicle needs its own plan);
 ``namespace`` (the vehicle's namespace, default ``auv``: two launches with two
 namespaces and ``namespaced_clock:=true`` fly two vehicles on one domain, each
 on its own ``/<namespace>/clock``); ``use_sim_time`` (default true: every node but
@@ -17,13 +20,16 @@ recorder); ``output_dir`` (the run's folder: bag, results, loop statistics;
 default ``runs/<UTC time>`` under the launching shell's directory, printed at
 start).
 
-When the supervisor exits the launch shuts down; when it exits with an error
-(mission aborted or failed, bad input) ``ros2 launch`` exits non-zero too. The
+When the supervisor exits the launch shuts down, and ``ros2 launch`` exits with
+the mission's verdict: 0 complete, 3 degraded (every task flown, one above its
+tolerance), 1 failed or refused (aborted, a task failed, a bad input or plan). The
 nodes get the suite's Fast DDS profile (``config/fastdds.xml``) unless the shell
 names a profile file.
 """
 
+import atexit
 import os
+import sys
 from datetime import UTC, datetime
 
 from ament_index_python.packages import get_package_share_directory
@@ -46,13 +52,32 @@ from auv_reconfig.ros import names
 TRUE = ('1', 'true', 'yes', 'on')
 
 
+DEGRADED = 3  # the supervisor's exit status for a mission flown whole but degraded
+
+
 class MissionFailed(RuntimeError):
     """The supervisor ended with an error: the launch ends non-zero."""
 
 
+def _exit_degraded():
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(DEGRADED)
+
+
 def supervisor_exit(event, context):
-    """On the supervisor's exit: shut down; raise (launch returns 1) when it failed."""
+    """On the supervisor's exit: shut down with its verdict as the launch's exit status.
+
+    A failure raises (launch returns 1). Degraded: the launch shuts down in order and,
+    once ``ros2 launch`` has stopped every process and is exiting, ends with status 3
+    (launch itself returns only 0 or 1).
+    """
     code = event.returncode
+    if code == DEGRADED:
+        atexit.register(_exit_degraded)
+        return [LogInfo(msg='auv_reconfig: mission degraded (see the supervisor log); '
+                        'exit status 3'),
+                EmitEvent(event=Shutdown(reason='mission degraded'))]
     if code:
         raise MissionFailed(f'supervisor exited with status {code}: the mission did not '
                             'complete (see its log)')
@@ -64,6 +89,8 @@ def _nodes(context):
     config = os.path.join(share, 'config')
     mission = os.path.abspath(LaunchConfiguration('mission').perform(context))
     vehicle = LaunchConfiguration('vehicle').perform(context) or None
+    plan = LaunchConfiguration('plan').perform(context)
+    tasks = int(LaunchConfiguration('tasks').perform(context) or 0)
     namespace = LaunchConfiguration('namespace').perform(context).strip('/')
     sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() in TRUE
     rtf = float(LaunchConfiguration('real_time_factor').perform(context))
@@ -74,12 +101,15 @@ def _nodes(context):
         'runs', datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ'))
     output = os.path.abspath(output)
     from auv_reconfig.core.mission import load_mission  # numerics: only when launching
+    from auv_reconfig.core.plan import default_plan_path, load_plan
 
     m = load_mission(mission, vehicle_path=vehicle)
     vehicle = os.path.abspath(m.vehicle_path)
+    plan = os.path.abspath(plan) if plan else str(default_plan_path(m))
+    load_plan(plan, m)  # a plan for another mission, vehicle or budget: one line, nothing runs
     overrides = suite.overrides(mission, vehicle, rate, rtf, output, record=record,
-                                base=m.vehicle.baseline_configuration,
-                                current=m.tasks[0].current)
+                                task_count=tasks, base=m.vehicle.baseline_configuration,
+                                current=m.tasks[0].current, plan_file=plan)
     actions = [LogInfo(msg=f'auv_reconfig: namespace /{namespace}, run folder {output}')]
     supervisor = None
     for spec in suite.SUITE:
@@ -107,6 +137,10 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('mission', default_value=os.path.join(
             share, 'config', 'missions', 'tidal_turbine.yaml'), description='mission YAML'),
+        DeclareLaunchArgument('plan', default_value='',
+                              description="the mission plan ('' = the mission's own)"),
+        DeclareLaunchArgument('tasks', default_value='0',
+                              description='fly only the first N tasks (0 = all)'),
         DeclareLaunchArgument('vehicle', default_value='',
                               description="vehicle YAML ('' = the mission's vehicle)"),
         DeclareLaunchArgument('namespace', default_value=names.DEFAULT_NAMESPACE,

@@ -186,6 +186,7 @@ class Report:
     reconfigurations: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     plots: list = field(default_factory=list)
+    faults: list = field(default_factory=list)  # injected / detected / cleared, in order
 
 
 def compute(run):
@@ -207,7 +208,14 @@ def compute(run):
         s = run.series['reconfiguration']
         for t, m in zip(s.t, s.msgs, strict=True):
             events.append({'time': float(t), 'task': str(m.task_name),
-                           'task_index': int(m.task_index), 'success': bool(m.success),
+                           'task_index': int(m.task_index), 'trigger': str(m.trigger),
+                           'source': str(getattr(m, 'source', '')),
+                           'baseline_objective': float(getattr(m, 'baseline_objective',
+                                                               math.nan)),
+                           'refined_objective': float(getattr(m, 'refined_objective',
+                                                              math.nan)),
+                           'steps_to_apply': int(getattr(m, 'steps_to_apply', -1)),
+                           'success': bool(m.success),
                            'applied': bool(m.applied), 'latency': float(m.latency),
                            'old': str(m.old_config.name), 'new': str(m.new_config.name),
                            'predicted_gain': float(m.predicted_gain),
@@ -220,6 +228,12 @@ def compute(run):
                            'new_tracking_point': [m.new_config.tracking_point.x,
                                                   m.new_config.tracking_point.y,
                                                   m.new_config.tracking_point.z]})
+    faults = []
+    if run.has('faults'):
+        s = run.series['faults']
+        for t, m in zip(s.t, s.msgs, strict=True):
+            faults.append({'time': float(t), 'thruster': str(m.thruster), 'kind': str(m.kind),
+                           'source': str(m.source), 'message': str(m.message)})
     tasks = []
     for seg in segs:
         tm = TaskFigures(seg.index, seg.name, seg.start, seg.end - seg.start)
@@ -246,7 +260,7 @@ def compute(run):
         if matching:
             tm.reconfiguration_latency = matching[-1]['latency']
         tasks.append(tm)
-    return Report(run.bag, tasks, events, run.notes)
+    return Report(run.bag, tasks, events, run.notes, faults=faults)
 
 
 def task_segments_quiet(run):

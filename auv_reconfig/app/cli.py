@@ -21,6 +21,8 @@ COMMANDS = {
     "bag": ("auv_reconfig.app.bag", "repair a bag cut short by a crash, or list one"),
     "faults": ("auv_reconfig.app.faults", "write results/fault_recovery.md: a thruster dies "
                "mid-survey"),
+    "plan": ("auv_reconfig.app.plan", "compute the mission plan (every task's configuration "
+             "and contingencies) before departure"),
     "study": ("auv_reconfig.app.study", "run a design study's points on Dask (a local "
               "cluster or --scheduler)"),
 }

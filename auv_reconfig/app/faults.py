@@ -3,11 +3,12 @@
 Writes ``results/fault_recovery.md`` and ``results/fault_recovery.json``: for each
 RSM thruster failing in the middle of the survey, and for one BlueROV2 Heavy
 thruster, the tracking RMS over the rest of the task with no reaction, with
-re-allocation only, and with re-allocation plus re-optimisation of the rest of
-the task over the healthy thrusters (``core.recovery``), with the time from the
-fault to its detection and to the new configuration. The survey is flown with
-the robust per-task configuration the GA finds for it (the Heavy: its stock
-frame, fixed thrusters, so its re-optimisation tunes gains and tracking point).
+re-allocation only, with the mission plan's contingency applied by the mission
+policy at the next control step, and with the policy's live refinement of the
+rest of the task from the contingency (``core.recovery``), with the time from
+the fault to its detection and to the new configuration. The survey is flown
+with its plan's configuration (``auv-reconfig plan``; the Heavy: its stock
+frame, fixed thrusters, so its plan tunes gains and tracking point).
 """
 
 import json
@@ -25,18 +26,20 @@ from auv_reconfig.app.common import (
     run_command,
 )
 from auv_reconfig.core.mission import load_mission
-from auv_reconfig.core.optimizer import OptimizerSettings, optimize
+from auv_reconfig.core.optimizer import OptimizerSettings
+from auv_reconfig.core.plan import default_plan_path, load_plan
 from auv_reconfig.core.recovery import STRATEGIES, healthy_reference, recovery_table
 
-HEAVY = REPO / "config" / "vehicles" / "bluerov2_heavy.yaml"
+HEAVY = REPO / "config" / "missions" / "tidal_turbine_heavy.yaml"
 LABELS = {"none": "no reaction", "reallocate": "re-allocation",
-          "reoptimise": "re-allocation + re-optimisation"}
+          "contingency": "the plan's contingency", "refined": "contingency + live refinement"}
 
 
-def _section(name, vehicle, task, config, settings, thrusters, rtf, log):
+def _section(name, vehicle, task, plan, settings, thrusters, rtf, log):
+    config = plan.configuration(task.name)
     log(f"{name}: flying {task.name} with {config.name}")
     base = healthy_reference(vehicle, task, config)
-    rows = recovery_table(vehicle, task, config, thrusters, settings=settings,
+    rows = recovery_table(vehicle, task, plan, thrusters, settings=settings,
                           real_time_factor=rtf)
     for r in rows:
         log(f"  {r['thruster']:<16} {r['strategy']:<11} rest rms {100 * r['rms_rest']:.2f} cm")
@@ -56,10 +59,13 @@ def markdown(res, wall):
              f"Written by `auv-reconfig faults` on {res['written']}, {wall:.0f} s. The fault "
              "(a dead thruster) comes at half the task; the rest of the task is scored. "
              "Detection works from the thruster feedback only (commanded vs measured "
-             "thrust). Re-optimisation: robust GA, population "
+             "thrust). The plan's contingency (a robust GA search for the task with that "
+             "thruster dead, made before departure) applies at the next control step; the "
+             "live refinement from it: robust GA, population "
              f"{s['population']}, {s['generations']} generations, K = {s['ensemble']} "
-             f"plants, answer applied after its wall time at a real-time factor of "
-             f"{s['real_time_factor']:g}.", ""]
+             f"plants, its answer applied after its wall time at a real-time factor of "
+             f"{s['real_time_factor']:g} when it beats the contingency on the same plants.",
+             ""]
     for sec in res["sections"]:
         lines += [f"## {sec['vehicle']}, {sec['task']} ({sec['configuration']})", "",
                   f"Healthy, the same stretch: {100 * sec['healthy_rms_rest']:.2f} cm RMS.", "",
@@ -71,13 +77,11 @@ def markdown(res, wall):
                 f"| {_fmt(r['detected_after_s'], '.2f')} | {_fmt(r['applied_after_s'], '.2f')} "
                 f"| {_fmt(r['search_wall_s'], '.1f')} | {r['generations'] or '—'} |")
         lines.append("")
-        better = [r for r in sec["rows"] if r["strategy"] == "reoptimise"]
-        blind = {r["thruster"]: r for r in sec["rows"] if r["strategy"] == "none"}
-        realloc = {r["thruster"]: r for r in sec["rows"] if r["strategy"] == "reallocate"}
-        parts = [f"{r['thruster']}: {100 * blind[r['thruster']]['rms_rest']:.1f} → "
-                 f"{100 * realloc[r['thruster']]['rms_rest']:.1f} → {100 * r['rms_rest']:.1f} cm"
-                 for r in better]
-        lines += ["No reaction → re-allocation → re-optimisation: " + "; ".join(parts) + ".", ""]
+        by = {(r["thruster"], r["strategy"]): r for r in sec["rows"]}
+        parts = [f"{t}: " + " → ".join(f"{100 * by[(t, k)]['rms_rest']:.1f}" for k in STRATEGIES)
+                 + " cm" for t in dict.fromkeys(r["thruster"] for r in sec["rows"])]
+        lines += ["No reaction → re-allocation → contingency → contingency + refinement: "
+                  + "; ".join(parts) + ".", ""]
     return "\n".join(lines)
 
 
@@ -85,6 +89,8 @@ def faults(argv):
     """Run the study and write the files; returns the exit status."""
     p = Parser(prog="auv-reconfig faults", description=__doc__.splitlines()[0])
     p.add_argument("--mission", default=DEFAULT_MISSION)
+    p.add_argument("--heavy-mission", default=str(HEAVY),
+                   help="the BlueROV2 Heavy's mission (its plan beside it)")
     p.add_argument("--output-dir", default="results")
     p.add_argument("--population", type=budget_type("population"), default=64)
     p.add_argument("--generations", type=budget_type("generations"), default=40)
@@ -100,8 +106,10 @@ def faults(argv):
     # Every input is checked before the first search (minutes of work).
     mission = load_mission(args.mission)
     v, task = mission.vehicle, mission.task("survey")
-    heavy = load_mission(args.mission, vehicle_path=HEAVY)
+    plan = load_plan(default_plan_path(mission), mission)
+    heavy = load_mission(args.heavy_mission)
     hv = heavy.vehicle
+    heavy_plan = load_plan(default_plan_path(heavy), heavy)
     names = args.thrusters or list(v.thrusters.names)
     for option, name, known in [*(("--thrusters", n, v.thrusters.names) for n in names),
                                 ("--heavy-thruster", args.heavy_thruster, hv.thrusters.names)]:
@@ -110,12 +118,10 @@ def faults(argv):
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     sections = []
-    config = optimize(v, task, v.baseline_configuration, settings).best.renamed(
-        "survey_robust")
-    sections.append(_section("RSM", v, task, config, settings, names, args.real_time_factor,
+    sections.append(_section("RSM", v, task, plan, settings, names, args.real_time_factor,
                              print))
-    sections.append(_section("Heavy", hv, heavy.task("survey"), hv.baseline_configuration,
-                             settings, [args.heavy_thruster], args.real_time_factor, print))
+    sections.append(_section("Heavy", hv, heavy.task("survey"), heavy_plan, settings,
+                             [args.heavy_thruster], args.real_time_factor, print))
     wall = time.perf_counter() - t0
     res = {"written": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "settings": {"population": args.population, "generations": args.generations,

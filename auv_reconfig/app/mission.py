@@ -269,11 +269,14 @@ def parse_args(argv):
     ap = Parser(prog='auv-reconfig mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default=None, help='mission YAML (default: the installed '
                     'config/missions/tidal_turbine.yaml)')
+    ap.add_argument('--plan', default=None, metavar='FILE', help='the mission plan to fly '
+                    '(default: the mission\'s own, written by auv-reconfig plan)')
     ap.add_argument('--real-time-factor', type=float, default=5.0,
                     help='sim s per wall s at most; 0 or inf = as fast as possible (default 5)')
     ap.add_argument('--control-rate', type=float, default=50.0,
                     help='control and simulation rate, Hz (default 50; 0 = the mission file\'s)')
-    ap.add_argument('--tasks', type=int, default=0, help='run only the first N tasks (0 = all)')
+    ap.add_argument('--tasks', type=int, default=0, help='fly only the first N tasks (0 = all): '
+                    '--tasks 1 tries the suite in about a minute')
     ap.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
                     help=f'namespace of the vehicle\'s nodes (default {names.DEFAULT_NAMESPACE})')
     ap.add_argument('--namespaced-clock', action='store_true',
@@ -283,11 +286,13 @@ def parse_args(argv):
                     'runs/)')
     ap.add_argument('--no-record', action='store_true', help='do not start the recorder')
     ap.add_argument('--optimizer-wait', type=float, default=120.0,
-                    help='wall s the supervisor waits for the optimizer to appear')
+                    help='wall s the bring-up waits for the optimizer to serve before it starts '
+                    'the loop (its first start after a build loads the compiled rollout)')
     ap.add_argument('--no-optimizer', action='store_true',
-                    help='do not start the optimizer (the mission runs on the baseline)')
+                    help='do not start the optimizer: the mission flies the plan as it is')
     ap.add_argument('--no-lookahead', action='store_true',
-                    help='hold and ask at every task change instead of asking ahead')
+                    help='no live refinements: fly the plan as it is (the optimizer still '
+                    'runs, e.g. for requests of your own)')
     ap.add_argument('--perturb', default=None, metavar='SPEC',
                     help='fly a truth plant that differs from the controller\'s model: seed=N '
                     '(drawn from the vehicle\'s uncertainty block) or factors, e.g. '
@@ -309,8 +314,8 @@ def _check_args(args):
                            f'{args.control_rate}')
     if args.tasks < 0:
         raise BringupError(f'--tasks: must be >= 0, got {args.tasks}')
-    if not (args.optimizer_wait >= 0):
-        raise BringupError(f'--optimizer-wait: must be >= 0, got {args.optimizer_wait}')
+    if not (0 <= args.optimizer_wait <= 3600):
+        raise BringupError(f'--optimizer-wait: must be in [0, 3600] s, got {args.optimizer_wait}')
     if not (args.timeout >= 0):
         raise BringupError(f'--timeout: must be >= 0 s, got {args.timeout}')
     ns = args.namespace.strip('/')
@@ -320,11 +325,19 @@ def _check_args(args):
                            f'{args.namespace!r}')
 
 
-def plan(args, prefix, run_dir):
-    """(mission, tasks, {node: overrides}) of this run; validates every input first."""
+def prepare(args, prefix, run_dir):
+    """(mission, tasks, plan path, truth, {node: overrides}) of this run; inputs checked first.
+
+    ``truth``: the ``--perturb`` Perturbation of the plant, or None.
+
+    The plan must be the mission's (``core.plan.load_plan``): a plan for another
+    mission, vehicle or budget, or one missing an entry, is refused in one line
+    before anything starts.
+    """
     from auv_reconfig.core.faults import check_schedule, parse_fault_spec
     from auv_reconfig.core.mission import load_mission
-    from auv_reconfig.core.sequencer import mission_tasks
+    from auv_reconfig.core.plan import default_plan_path, load_plan
+    from auv_reconfig.core.policy import mission_tasks
     from auv_reconfig.core.uncertainty import parse_perturbation, simulator_parameters
 
     mission_path = Path(args.mission) if args.mission else (
@@ -333,10 +346,15 @@ def plan(args, prefix, run_dir):
     try:
         mission = load_mission(mission_path)
         tasks = mission_tasks(mission, args.control_rate, args.tasks)
-        perturbation = (simulator_parameters(parse_perturbation(args.perturb, mission.vehicle))
-                        if args.perturb else None)
+        truth = parse_perturbation(args.perturb, mission.vehicle) if args.perturb else None
+        perturbation = simulator_parameters(truth) if truth is not None else None
         for spec in args.fault:
             check_schedule(parse_fault_spec(spec, mission.vehicle.thrusters), tasks)
+        plan_path = Path(args.plan).resolve() if args.plan else default_plan_path(mission)
+        if not plan_path.exists():
+            raise BringupError(f'{plan_path}: no plan for mission {mission.name} yet: compute '
+                               f'it with auv-reconfig plan --mission {mission_path}')
+        load_plan(plan_path, mission)
     except ValueError as exc:
         raise BringupError(str(exc)) from None
     overrides = suite.overrides(
@@ -344,16 +362,16 @@ def plan(args, prefix, run_dir):
         args.real_time_factor, run_dir, record=not args.no_record, task_count=args.tasks,
         base=mission.vehicle.baseline_configuration, current=tasks[0].current,
         perturbation=perturbation, faults=args.fault, lookahead=not args.no_lookahead,
-        optimizer_wait=args.optimizer_wait)
+        plan_file=str(plan_path))
     check_overrides(overrides)
-    return mission, tasks, overrides
+    return mission, tasks, plan_path, truth, overrides
 
 
 def check_overrides(overrides):
     """Each node's overrides by that node's own parameter rules (``ros.params.problem``).
 
-    An option the bring-up passes on (``--optimizer-wait`` is the supervisor's
-    ``optimizer_wait``) is then refused here in one line, not by a node dying
+    An option the bring-up passes on (``--control-rate`` is the supervisor's
+    ``control_rate_hz``) is then refused here in one line, not by a node dying
     at start-up after the others were started.
     """
     import importlib
@@ -437,7 +455,7 @@ def run(args):
     prefix = install_prefix()
     stamp = datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')
     run_dir = Path(args.output).resolve() / stamp
-    mission, tasks, overrides = plan(args, prefix, run_dir)
+    mission, tasks, plan_path, truth, overrides = prepare(args, prefix, run_dir)
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id())
@@ -462,9 +480,9 @@ def run(args):
     if not record:
         overrides[names.SUPERVISOR]['wait_for_recorder'] = False
     print(f'mission {mission.name}: {len(tasks)} tasks at {1.0 / tasks[0].dt:g} Hz, '
-          f'real-time factor {args.real_time_factor:g}, namespace /{args.namespace.strip("/")}, '
-          f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, run folder {run_dir}'
-          + ('' if record else ' (not recorded)'))
+          f'real-time factor {args.real_time_factor:g}, plan {plan_path}, namespace '
+          f'/{args.namespace.strip("/")}, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, run folder '
+          f'{run_dir}' + ('' if record else ' (not recorded)'))
     nodes = Suite(prefix, overrides, env, run_dir, args.namespace, echo=not args.quiet,
                   namespaced_clock=args.namespaced_clock)
     interrupted = []
@@ -515,7 +533,7 @@ def run(args):
             signal.signal(s, h)
     wall = time.monotonic() - t0
     bags = repair_bags(run_dir) if record else []
-    summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags)
+    summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags, truth)
     if summary is not None:
         print(format_table(summary))
     if bags:
@@ -566,11 +584,17 @@ def message_counts(run_dir, bags):
             for t in sorted(set(published) | set(recorded))}
 
 
-def summarise(mission, tasks, run_dir, wall, events=(), bags=()):
-    """Per-task figures of the run with the in-process comparisons; writes summary.json."""
+def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=None):
+    """Per-task figures of the run with the in-process comparisons; writes summary.json.
+
+    The comparison flies each task's configuration in-process from the state, the
+    integral and the thrust the task started with, with the controller's current
+    estimate the task flew with and the run's truth plant (``perturbation``).
+    """
     import numpy as np
 
     from auv_reconfig.core.configuration import config_from_dict
+    from auv_reconfig.core.flight import refly
     from auv_reconfig.core.rollout import Rollout
 
     try:
@@ -590,7 +614,9 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=()):
         if rec.get('x0') and rec.get('config') and not rec.get('faults'):
             cfg = config_from_dict(rec['config'])
             w0 = np.array(rec['w0']) if rec.get('w0') else None
-            same = Rollout(vehicle, task).run([cfg], x0=np.array(rec['x0']), w0=w0)
+            thrust0 = np.array(rec['thrust0']) if rec.get('thrust0') else None
+            same = refly(vehicle, task, cfg, rec['x0'], w0, thrust0, rec.get('current'),
+                         perturbation)
             row['inprocess_rms'] = float(same.rms[0])
             row['inprocess_energy'] = float(same.energy[0])
         fixed = Rollout(vehicle, task).run([base])
@@ -600,6 +626,8 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=()):
     counts = message_counts(run_dir, bags) if bags else {}
     summary = {'mission': mission.name, 'control_rate_hz': results.get('control_rate_hz'),
                'exit_code': results.get('exit_code'), 'message': results.get('message'),
+               'verdict': results.get('verdict'), 'reasons': results.get('reasons', []),
+               'plan_file': results.get('plan_file'),
                'wall_time': wall, 'loop': loop,
                'supervisor_period_ms': results.get('supervisor_period_ms'),
                'baseline': base.name, 'tasks': rows,
@@ -615,38 +643,44 @@ def _f(v, fmt):
 
 
 def format_table(summary):
-    """The per-task table, the reconfigurations and the loop figures as text."""
+    """The per-task table, the decisions and the loop figures as text."""
     lines = [f"\nmission {summary['mission']} at {summary['control_rate_hz']:g} Hz: "
              f"distributed run vs in-process rollouts (fixed = {summary['baseline']})", '']
-    head = (f"{'task':<12} {'configuration (az / el deg)':<40} {'rms m':>7} {'energy J':>9} "
-            f"{'same cfg':>8} {'fixed rms':>9} {'fixed J':>9} {'ok':>3}")
+    head = (f"{'task':<12} {'flew':<12} {'configuration (az / el deg)':<34} {'rms cm':>7} "
+            f"{'tol cm':>6} {'energy J':>9} {'same cfg':>8} {'fixed cm':>8} {'start s':>7}")
     lines += [head, '-' * len(head)]
     for r in summary['tasks']:
         c = r.get('config') or {}
         cfg = (f"{'/'.join(f'{v:.0f}' for v in c.get('azimuth_deg', []))} / "
                f"{'/'.join(f'{v:.0f}' for v in c.get('elevation_deg', []))}")
+        cm = (lambda v: None if v is None else 100.0 * v)  # noqa: E731
         lines.append(
-            f"{r['name']:<12} {cfg:<40} {_f(r.get('rms'), '7.4f')} "
-            f"{_f(r.get('energy'), '9.1f')} {_f(r.get('inprocess_rms'), '8.4f')} "
-            f"{_f(r.get('fixed_rms'), '9.4f')} {_f(r.get('fixed_energy'), '9.1f')} "
-            f"{'yes' if r.get('completed') else 'no':>3}")
+            f"{r['name']:<12} {r.get('source', '-'):<12} {cfg:<34} {_f(cm(r.get('rms')), '7.2f')} "
+            f"{_f(cm(r.get('tolerance')), '6.1f')} {_f(r.get('energy'), '9.1f')} "
+            f"{_f(cm(r.get('inprocess_rms')), '8.2f')} {_f(cm(r.get('fixed_rms')), '8.1f')} "
+            f"{_f(r.get('reconfiguration_sim'), '7.2f')}"
+            + ('' if r.get('completed') else '  (not completed)'))
     lines.append('')
-    lines.append('rms/energy: this run; same cfg: in-process rollout of the chosen '
-                 'configuration from the same initial state (tasks without faults); fixed: '
-                 'baseline in-process')
+    lines.append('flew: the plan\'s configuration, a refinement that beat it on the same '
+                 'plants, or the plan\'s contingency for a thruster fault; same cfg: in-process '
+                 'rollout of it from the same initial state (tasks without faults); fixed: the '
+                 'baseline in-process; start: sim s from the task change (the first: the '
+                 'mission start) to the task flying')
     lines.append('')
-    head = (f"{'task':<12} {'trigger':<12} {'ok':>3} {'answer s':>8} {'generations':>11} "
-            f"{'stopped by':>11} {'interruption s':>14}")
-    lines += ['reconfigurations (answer: wall s from request; interruption: sim s from the '
-              'task end or fault to flying the new configuration)', head, '-' * len(head)]
+    head = (f"{'task':<12} {'decision':<12} {'flies':<12} {'answer s':>8} {'generations':>11} "
+            f"{'plan J':>8} {'refined J':>9}")
+    lines += ['decisions (answer: wall s from request; J: objectives on the same plants at the '
+              'flying rate)', head, '-' * len(head)]
     for e in summary.get('reconfigurations', []):
         o = e.get('optimizer') or {}
-        lines.append(f"{e['task']:<12} {e['trigger']:<12} {'yes' if e['success'] else 'no':>3} "
+        lines.append(f"{e['task']:<12} {e['trigger']:<12} {e.get('source', '-'):<12} "
                      f"{_f(e.get('latency'), '8.2f')} {o.get('generations', '-'):>11} "
-                     f"{o.get('stopped_by', '-'):>11} {_f(e.get('interruption_sim'), '14.2f')}"
-                     + ('' if e['success'] else f"  ({e.get('message', '')})"))
+                     f"{_f(e.get('baseline_score'), '8.4f')} {_f(e.get('refined_score'), '9.4f')}"
+                     + (f"  {e.get('message', '')}" if e['trigger'] != 'task_change' else ''))
     for f in summary.get('faults', []):
-        lines.append(f"fault {f['event']} at t = {f['t']:.2f} s: {f['fault']}")
+        extra = (f", contingency applied {f['steps_to_apply']} control steps after the "
+                 "detection" if 'steps_to_apply' in f else '')
+        lines.append(f"fault {f['event']} at t = {f['t']:.2f} s: {f['fault']}{extra}")
     for ev in summary.get('node_events', []):
         lines.append(f"node {ev['node']} {ev['event']}" + (f" (status {ev['status']})"
                                                             if 'status' in ev else ''))
@@ -665,7 +699,9 @@ def format_table(summary):
                      f"messages published on {len(counts)} topics"
                      + ('' if not lost else '; short: ' + ', '.join(
                          f"{t} {c['recorded']}/{c['published']}" for t, c in lost.items())))
-    lines.append(f"{summary.get('message') or ''}; wall time {summary['wall_time']:.1f} s")
+    verdict = summary.get('verdict') or '-'
+    lines.append(f"verdict: {verdict}: {summary.get('message') or ''}; wall time "
+                 f"{summary['wall_time']:.1f} s")
     return '\n'.join(lines)
 
 

@@ -41,16 +41,32 @@ def format_table(report):
 def format_report(report):
     """Markdown text of the whole report."""
     parts = [f'# Run report\n\nbag: `{report.bag}`\n', '## Tasks\n', format_table(report), '']
+    if report.faults:
+        parts += ['## Thruster faults\n', '| t s | thruster | kind | source | message |',
+                  '|' + '---|' * 5]
+        parts += [f'| {f["time"]:.2f} | {f["thruster"]} | {f["kind"]} | {f["source"]} | '
+                  f'{f["message"]} |' for f in report.faults]
+        parts.append('')
     if report.reconfigurations:
         parts += ['## Reconfigurations\n',
-                  '| t s | task | success | applied | latency s | old -> new | new azimuth / '
-                  'elevation deg | predicted gain | generations |', '|' + '---|' * 9]
+                  'decision: task_change (what a task flies), look_ahead (a refinement asked '
+                  'for while the previous task flew), fault; flies: plan, refined (beat the '
+                  'plan on the same plants), contingency (the plan\'s answer to the fault); '
+                  'J: the objectives of the plan (or contingency) and of the refinement on '
+                  'the same plants.\n',
+                  '| t s | task | decision | flies | applied | steps to apply | old -> new | '
+                  'new azimuth / elevation deg | plan J -> refined J | latency s | '
+                  'generations |', '|' + '---|' * 11]
         for e in report.reconfigurations:
             angles = (' '.join(f'{a:.0f}' for a in e['new_azimuth_deg']) + ' / '
                       + ' '.join(f'{a:.0f}' for a in e['new_elevation_deg']))
-            parts.append(f'| {e["time"]:.1f} | {e["task"]} | {e["success"]} | {e["applied"]} '
-                         f'| {e["latency"]:.2f} | {e["old"]} -> {e["new"]} | {angles} | '
-                         f'{e["predicted_gain"]:.3f} | {e["generations"]} |')
+            steps = e.get('steps_to_apply', -1)
+            parts.append(f'| {e["time"]:.1f} | {e["task"]} | {e.get("trigger", "")} | '
+                         f'{e.get("source", "") or "—"} | {e["applied"]} | '
+                         f'{steps if steps >= 0 else "—"} | {e["old"]} -> {e["new"]} | '
+                         f'{angles} | {_fmt(e.get("baseline_objective"), ".4f")} -> '
+                         f'{_fmt(e.get("refined_objective"), ".4f")} | {e["latency"]:.2f} | '
+                         f'{e["generations"]} |')
         parts.append('')
     if report.notes:
         parts += ['## Notes\n'] + [f'- {n}' for n in dict.fromkeys(report.notes)] + ['']
@@ -88,6 +104,7 @@ def write_report(bag, out, vehicle_file=None, mission_file=None, plots=True, nam
     (out / 'report.md').write_text(format_report(report), encoding='utf-8')
     payload = _json_safe({'bag': report.bag, 'tasks': [asdict(t) for t in report.tasks],
                           'reconfigurations': report.reconfigurations,
+                          'faults': report.faults,
                           'notes': list(dict.fromkeys(report.notes)),
                           'plots': report.plots})
     (out / 'metrics.json').write_text(json.dumps(payload, indent=2), encoding='utf-8')

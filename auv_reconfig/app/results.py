@@ -40,14 +40,13 @@ from auv_reconfig.core.designs import (
     gains_only,
     optimize_static,
     score_design,
+    selection_plants,
     test_set,
 )
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.optimizer import OptimizerSettings, Scorer, optimize
 from auv_reconfig.core.search import cmaes_search, de_search, random_search
-from auv_reconfig.core.uncertainty import Ensemble, corners
 
-SELECT_SEED = 515151  # plants the restarts are compared on (with the corners)
 DESIGNS = (
     ("rsm_fixed", "fixed design (the seed's), PD"),
     ("fixed_angles_tuned", "fixed angles, gains tuned (robust GA)"),
@@ -57,13 +56,6 @@ DESIGNS = (
     ("reconfigured_robust", "per-task reconfiguration, robust GA"),
 )
 SEARCHES = ("GA", "CMA-ES", "DE", "random")
-
-
-def _selector(vehicle, settings):
-    """The restarts' common selection plants: K draws plus every corner (not the test set)."""
-    draws = Ensemble.draw(vehicle, settings.ensemble, SELECT_SEED, settings.sampling)
-    return Ensemble.of((*draws.members, *corners(vehicle.uncertainty, vehicle.thrusters.n)),
-                       vehicle.uncertainty.sensor_noise)
 
 
 def _best_of(runs, score):
@@ -133,7 +125,7 @@ def study(args, log=print, mission=None):
                                ensemble=args.ensemble)
     nominal = dataclasses.replace(robust, ensemble=1)
     fixed = vehicle.baseline_configuration
-    selector = _selector(vehicle, robust)
+    selector = selection_plants(vehicle, robust)
     tests = test_set(vehicle, args.draws)
     designs = {t.name: {} for t in tasks}
     runs = {t.name: {} for t in tasks}

@@ -22,23 +22,19 @@ Pareto front of tracking against energy across the points, the sensitivity of
 the objective to each axis, and ``pareto.png`` and ``sensitivity.png``.
 """
 
-import asyncio
 import contextlib
 import csv
 import dataclasses
 import json
-import logging
 import math
 import os
 import platform
 import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
-from distributed.diagnostics.plugin import WorkerPlugin
-
+from auv_reconfig.app.cluster import WarmKernels, cores, dask_client, kernels_loaded
 from auv_reconfig.app.common import Parser, UsageError, bounded, run_command
 from auv_reconfig.core.study import (
     DESIGNS,
@@ -71,55 +67,6 @@ BEST = {"objective": ("summed objective J", 1.0, ".3f"),
         "energy": ("mission energy, nominal plant, kJ", 1e-3, ".2f"),
         "test_worst_rms": ("worst RMS over the test set, cm", 100.0, ".2f"),
         "lost": ("lost control (task-plant pairs of the test set)", 1.0, ".0f")}
-
-_WARM = {"count": 0, "seconds": 0.0}
-_WARM_LOCK = threading.Lock()
-
-
-# -- on the workers ------------------------------------------------------------------------
-
-
-def warm_kernels(vehicle, task):
-    """Compile (or load from numba's cache) the rollout kernels, once per process.
-
-    Returns the seconds it took (0.0 when this process had done it already).
-    """
-    import numba
-
-    from auv_reconfig.core.rollout import Rollout
-
-    with _WARM_LOCK:
-        if _WARM["count"]:
-            return 0.0
-        t0 = time.perf_counter()
-        numba.set_num_threads(1)
-        Rollout(vehicle, dataclasses.replace(task, duration=1.0)).run(
-            [vehicle.baseline_configuration])
-        _WARM["count"] += 1
-        _WARM["seconds"] = time.perf_counter() - t0
-        return _WARM["seconds"]
-
-
-def worker_state():
-    """The pid of this process and how often it loaded the kernels (for tests, the bench)."""
-    return {"pid": os.getpid(), **_WARM}
-
-
-class WarmKernels(WorkerPlugin):
-    """Load the compiled kernels when a worker starts, before it runs a point."""
-
-    idempotent = True
-    name = "auv-reconfig-warm-kernels"
-
-    def __init__(self, vehicle, task):
-        self.vehicle = vehicle
-        self.task = task
-
-    async def setup(self, worker):
-        """Warm the kernels in a thread, so the worker keeps answering its scheduler."""
-        await asyncio.get_running_loop().run_in_executor(None, warm_kernels, self.vehicle,
-                                                         self.task)
-
 
 def _kill_once(point_id):
     marker = os.environ.get(KILL_ONCE_ENV)
@@ -166,70 +113,8 @@ def run_point(problem):
         address = ""
     return result, {"wall_s": time.perf_counter() - t0, "cpu_s": cpu, "pid": os.getpid(),
                     "host": platform.node(), "worker": address,
-                    "kernels_loaded": _WARM["count"]}
+                    "kernels_loaded": kernels_loaded()}
 
-
-# -- the cluster ---------------------------------------------------------------------------
-
-
-def cores():
-    """Cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def dask_client(scheduler=None, workers=None):
-    """A Dask Client: of a new LocalCluster on 127.0.0.1, or of the cluster at ``scheduler``.
-
-    The local cluster has ``workers`` single-threaded worker processes (default:
-    one per core) under nannies that restart a worker that dies, and no
-    dashboard; every socket it opens listens on 127.0.0.1 only.
-    """
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="30s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise UsageError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
-        with client:
-            yield client
-        return
-    with LocalCluster(n_workers=workers or cores(), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                      worker_dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"},
-                      # No dashboard; the scheduler's own HTTP routes (health, metrics)
-                      # on a free loopback port, not on 8787 where another may be.
-                      scheduler_kwargs={"dashboard": False,
-                                        "dashboard_address": "127.0.0.1:0"},
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-        try:
-            yield client
-        except BaseException:
-            # Ctrl-C or an error: a point may compute for minutes, and closing the cluster
-            # would wait for it. Its result is lost anyway (never half written).
-            _kill_workers(cluster)
-            raise
-
-
-def _kill_workers(cluster):
-    """SIGKILL the local cluster's worker processes, their nannies told not to restart them."""
-    import psutil  # a dependency of distributed
-
-    procs = []
-    for nanny in list(cluster.workers.values()):
-        with contextlib.suppress(AttributeError):
-            nanny.close_gracefully()  # (only sets a status: safe from this thread)
-        with contextlib.suppress(AttributeError, psutil.Error, TypeError):
-            worker = psutil.Process(nanny.pid)
-            procs += [worker, *worker.children(recursive=True)]
-    for proc in procs:
-        with contextlib.suppress(psutil.Error):
-            proc.kill()
-    psutil.wait_procs(procs, timeout=10)
 
 
 # -- files ---------------------------------------------------------------------------------

@@ -66,7 +66,7 @@ def spec(name):
 
 def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, output_dir,
               record=True, task_count=0, base=None, current=(0.0, 0.0, 0.0), perturbation=None,
-              faults=(), lookahead=True, optimizer_wait=120.0):
+              faults=(), lookahead=True, plan_file=''):
     """{node name: {parameter: value}} of one run of the suite.
 
     ``mission_file`` and ``vehicle_file`` are absolute paths, ``output_dir`` the
@@ -75,7 +75,8 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     go to the controller), ``current`` the first task's planned current,
     ``perturbation`` simulator parameters of the truth plant (``truth_*``,
     ``perturbation_seed``, ``sensor_noise`` ...), ``faults`` specs for the
-    supervisor's ``faults`` parameter.
+    supervisor's ``faults`` parameter, ``plan_file`` the mission plan ('' the
+    mission's own).
     """
     out = Path(output_dir)
     dt = 1.0 / float(control_rate_hz)
@@ -98,8 +99,9 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
                                'ki': [float(v) for v in base.ki],
                                'tracking_point': [float(v) for v in base.tracking_point]})},
         names.ALLOCATOR: {'vehicle_file': vehicle_file},
-        names.SUPERVISOR: {'mission_file': mission_file, 'control_rate_hz': float(control_rate_hz),
-                           'task_count': int(task_count), 'optimizer_wait': float(optimizer_wait),
+        names.SUPERVISOR: {'mission_file': mission_file, 'vehicle_file': vehicle_file,
+                           'plan_file': str(plan_file), 'control_rate_hz': float(control_rate_hz),
+                           'task_count': int(task_count),
                            'results_file': str(out / 'results.json'), 'wait_for_recorder': record,
                            'lookahead': bool(lookahead),
                            'faults': list(faults) if faults else ['']},

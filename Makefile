@@ -5,7 +5,7 @@ SHELL := /bin/bash
 IN_ENV := bash -c 'source tools/env.sh && "$$@"' in-env
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast mission bench results faults study clean
+.PHONY: setup test test-fast mission plan bench results faults study clean
 
 setup:
 	tools/setup_env.sh
@@ -17,13 +17,22 @@ test-fast: setup
 	$(IN_ENV) python -m pytest -m "not ros and not system and not slow" $(PYTEST_ARGS)
 
 # The three-task tidal-turbine mission across the node processes (auv_reconfig/app/mission.py),
-# 50 Hz control at a real-time factor of 5, recorded to runs/<UTC time>/.
+# 50 Hz control at a real-time factor of 5, recorded to runs/<UTC time>/, flying the plan the
+# mission ships (config/plans/tidal_turbine.yaml; make plan computes it).
 # PERTURB=seed=3 (or PERTURB=added_mass=1.2,damping=0.8,current_error=0.1:0:0) flies it on
 # a truth plant unlike the controller's and the optimizer's model.
 MISSION_ARGS ?= --mission config/missions/tidal_turbine.yaml --control-rate 50 --real-time-factor 5
 PERTURB ?=
 mission: setup
 	$(IN_ENV) python -m auv_reconfig.app.cli mission $(MISSION_ARGS) $(if $(PERTURB),--perturb $(PERTURB))
+
+# The mission plan (auv_reconfig/app/plan.py) on a local Dask cluster (127.0.0.1, one worker
+# per core): computed when the mission, vehicle or budget changed, else reused;
+# PLAN_ARGS=--force computes it anyway, PLAN_ARGS=--check only says whether it is up to date.
+PLAN_MISSION ?= config/missions/tidal_turbine.yaml
+PLAN_ARGS ?=
+plan: setup
+	$(IN_ENV) python -m auv_reconfig.app.cli plan --mission $(PLAN_MISSION) $(PLAN_ARGS)
 
 bench: setup
 	$(IN_ENV) python bench/bench_rollout.py

@@ -26,17 +26,25 @@ the load average is printed at the start and the end; compare the ratios):
 * the default nominal reconfiguration (``optimize``, population 64,
   40 generations, survey task, seed 1) and the robust one (the same with an
   ensemble of K = 8), medians of repeats;
+* the search rate against the flying rate: the robust objectives of the random
+  and the late-GA populations on the survey at the mission's ``search_rate_hz``
+  and at 50 Hz on the same K = 8 plants, Spearman's rho of the two rankings,
+  how much worse the search rate's first is at 50 Hz than the 50 Hz best, and
+  the speed-up;
 * compile cost: the set-up's compile of every kernel (``tools/warm_kernels.py``
   into an empty ``NUMBA_CACHE_DIR``) and the first call in a fresh process with
   that cache warm.
 
 Ends with one machine-readable line:
 ``BENCH steps_per_s=<n> scalar_steps_per_s=<n> numpy_loop_steps_per_s=<n> ratio=<x>
-reconfigure_s=<s> robust_reconfigure_s=<s>`` (random population, all threads;
+reconfigure_s=<s> robust_reconfigure_s=<s> search_rate_speedup=<x>
+search_rate_spearman=<rho>`` (random population, all threads; the search-rate
+figures of the late-GA population;
 steps_per_s is the fastest kernel, ratio = steps_per_s / numpy_loop_steps_per_s).
 """
 
 import argparse
+import dataclasses
 import math
 import os
 import platform
@@ -58,7 +66,7 @@ from auv_reconfig.core import vkernels  # noqa: E402
 from auv_reconfig.core.allocation import allocation_matrices  # noqa: E402
 from auv_reconfig.core.faults import ThrusterHealth  # noqa: E402
 from auv_reconfig.core.mission import load_mission  # noqa: E402
-from auv_reconfig.core.optimizer import OptimizerSettings, optimize  # noqa: E402
+from auv_reconfig.core.optimizer import OptimizerSettings, Scorer, optimize  # noqa: E402
 from auv_reconfig.core.rollout import (  # noqa: E402
     HEADING_SCALE,
     Rollout,
@@ -337,6 +345,33 @@ def _reconfigure(vehicle, task, settings, repeats):
     return statistics.median(times), result
 
 
+def _search_rate(vehicle, task, populations, search_hz, flight_hz, repeats):
+    """Objectives of populations at the search and the flying rate on the same K = 8 plants.
+
+    Returns {label: (spearman rho, regret, seconds at search rate, seconds at flying rate)}:
+    rho of the two rankings, and how much worse (relative J at the flying rate) the
+    candidate the search rate ranks first is than the flying rate's own best.
+    """
+    from scipy.stats import spearmanr
+
+    settings = OptimizerSettings(ensemble=8, seed=1)
+    plants = Ensemble.draw(vehicle, 8, seed=1)
+    out = {}
+    for label, genomes in populations.items():
+        scores, times = {}, {}
+        for hz in (search_hz, flight_hz):
+            at = dataclasses.replace(task, dt=1.0 / hz)
+            scorer = Scorer(vehicle, at, settings, ensemble=plants)
+            scorer.judge(genomes[:8], plants)  # load, outside the timing
+            times[hz] = _median_time(lambda s=scorer, g=genomes: s.judge(g, plants), repeats)
+            scores[hz] = scorer.judge(genomes, plants)[0]
+        rho = float(spearmanr(scores[search_hz], scores[flight_hz]).statistic)
+        best = scores[flight_hz].min()
+        regret = float(scores[flight_hz][int(np.argmin(scores[search_hz]))] / best - 1.0)
+        out[label] = (rho, regret, times[search_hz], times[flight_hz])
+    return out
+
+
 def main(argv=None):  # noqa: C901 - one linear report
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -423,6 +458,18 @@ def main(argv=None):  # noqa: C901 - one linear report
           f"{robust_result.evaluations * 8} lane evaluations): {robust_s:.3f} s; best worst-case "
           f"rms {robust_result.best_ensemble.worst_rms:.4f} m")
 
+    search_hz, flight_hz = mission.search_rate_hz, 50.0
+    rate = _search_rate(vehicle, task, {"random genomes": random, "late-GA genomes": late},
+                        search_hz, flight_hz, repeats)
+    print(f"\nsearch rate {search_hz:g} Hz against the flying rate {flight_hz:g} Hz (robust "
+          "objective, the same K = 8 plants, 64 candidates):")
+    for label, (rho, regret, t_s, t_f) in rate.items():
+        print(f"  {label:24s} Spearman rho {rho:.3f}; the {search_hz:g} Hz first is "
+              f"{100 * regret:.1f} % above the {flight_hz:g} Hz best; {t_s:.3f} s vs "
+              f"{t_f:.3f} s: {t_f / t_s:.2f}x faster")
+    speedup = rate["late-GA genomes"][3] / rate["late-GA genomes"][2]
+    spearman = rate["late-GA genomes"][0]
+
     if not args.no_compile:
         setup, line, first = _compile_costs()
         print(f"\nset-up compile of every kernel into an empty cache (tools/warm_kernels.py): "
@@ -437,7 +484,8 @@ def main(argv=None):  # noqa: C901 - one linear report
     fastest = max(r[("vector", threads)], r[("scalar", threads)])
     print(f"BENCH steps_per_s={fastest:.0f} scalar_steps_per_s={r[('scalar', threads)]:.0f} "
           f"numpy_loop_steps_per_s={np_rate:.0f} ratio={fastest / np_rate:.1f} "
-          f"reconfigure_s={reconf:.3f} robust_reconfigure_s={robust_s:.3f}")
+          f"reconfigure_s={reconf:.3f} robust_reconfigure_s={robust_s:.3f} "
+          f"search_rate_speedup={speedup:.2f} search_rate_spearman={spearman:.3f}")
     return 0
 
 

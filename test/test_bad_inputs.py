@@ -77,12 +77,17 @@ MISSIONS = {
     "duration_1e6": ("duration: 45.0", "duration: 1e6"),
     "speed_twice": ("    speed: 0.7\n", "    speed: 0.7\n    speed: 0.8\n"),
     "deadline_1e9": ("deadline: 30.0 ", "deadline: 1e9 "),
-    "population_2": ("population: 64", "population: 2"),
+    "population_2": ("flies\n  population: 64", "flies\n  population: 2"),
+    "plan_population_2": ("  population: 64                  # the study's",
+                          "  population: 2                  # the study's"),
+    "plan_restarts_0": ("  restarts: 3 ", "  restarts: 0 "),
+    "plan_unknown": ("  contingency_restarts: 1", "  contingency_restart: 1"),
+    "tolerance_0": ("tolerance: 0.03 ", "tolerance: 0.0 "),
     "rotor_radius_text": ("rotor_radius: 4.0", "rotor_radius: four"),
     "hover_1h": ("duration: 45.0", "duration: 3600.0"),  # valid at 20 Hz, not at 1 kHz
     "exponents": ("speed: 0.7", "speed: 7e-1"),  # accepted
 }
-MISSIONS["exponents_more"] = ("population: 64", "population: 6.4e1")
+MISSIONS["exponents_more"] = ("flies\n  population: 64", "flies\n  population: 6.4e1")
 
 
 def _edited(text, old, new, what):
@@ -113,7 +118,8 @@ def status_bag(path, n=200, cut=False):
 def files(tmp_path_factory):
     """{name: path} of every input of the tables, written once."""
     tmp = tmp_path_factory.mktemp("inputs")
-    out = {"dir": tmp / "a_directory", "missing": tmp / "missing.yaml", "tmp": tmp}
+    out = {"dir": tmp / "a_directory", "missing": tmp / "missing.yaml", "tmp": tmp,
+           "short_plan": REPO / "config" / "plans" / "tidal_turbine_short.yaml"}
     out["dir"].mkdir()
     vehicle = RSM.read_text(encoding="utf-8")
     for name, (old, new) in VEHICLES.items():
@@ -237,6 +243,15 @@ REFUSED = [
         id="mission deadline 1e9 s (names the file)"),
     row(["optimize", "--task", "transit", "--mission", "{m_population_2}"],
         "optimizer.population:", ">= 4", "2", id="mission population 2"),
+    row(["plan", "--check", "--mission", "{m_plan_population_2}"],
+        "{m_plan_population_2}: plan.population:", ">= 4", "2",
+        id="mission plan population 2"),
+    row(["plan", "--check", "--mission", "{m_plan_restarts_0}"],
+        "plan.restarts:", ">= 1", "0", id="mission plan restarts 0"),
+    row(["plan", "--check", "--mission", "{m_plan_unknown}"],
+        "plan:", "contingency_restart", id="mission plan unknown field"),
+    row(["plan", "--check", "--mission", "{m_tolerance_0}"],
+        "tolerance:", ">= 0.001", "0.0", id="mission tolerance 0"),
     row(["optimize", "--task", "transit", "--mission", "{m_rotor_radius_text}"],
         "turbine.rotor_radius:", "'four'", id="mission turbine radius text"),
     row(["optimize", "--task", "transit", "--mission", "{random}"], "{random}: file:",
@@ -280,8 +295,15 @@ REFUSED = [
     row(["mission", "--control-rate", "1e-3"], "--control-rate", "0.001"),
     row(["mission", "--tasks", "-1"], "--tasks", "-1"),
     row(["mission", "--namespace", "a b"], "--namespace", "'a b'"),
-    row(["mission", "--optimizer-wait", "5000"], "supervisor: optimizer_wait:",
-        "<= 3600.0", "5000", id="mission --optimizer-wait beyond the supervisor's limit"),
+    row(["mission", "--optimizer-wait", "5000"], "--optimizer-wait", "[0, 3600]", "5000"),
+    row(["mission", "--tasks", "99"], "task_count:", "has 3 tasks", "99",
+        id="mission --tasks beyond the mission's tasks"),
+    row(["mission", "--plan", "{missing}"], "{missing}", "no plan", "auv-reconfig plan",
+        id="mission --plan that does not exist"),
+    row(["mission", "--plan", "{short_plan}"], "{short_plan}", "another mission",
+        id="mission --plan of another mission"),
+    row(["mission", "--plan", "{random}"], "{random}: file:", "binary file",
+        id="mission --plan of random bytes"),
     row(["mission", "--mission", "{random}"], "{random}: file:", "binary file"),
     # -- --fault specs (core.faults.parse_fault_spec) -------------------------------------
     row(["mission", "--fault", "nope@survey:1"], "--fault.thruster:", "'nope'"),

@@ -83,8 +83,9 @@ def _nodes(launch_file, tmp_path, **arguments):
 
 def test_arguments(launch_file):
     args = _defaults(launch_file.generate_launch_description())
-    assert set(args) == {'mission', 'vehicle', 'namespace', 'use_sim_time', 'real_time_factor',
-                         'control_rate_hz', 'record', 'namespaced_clock', 'output_dir'}
+    assert set(args) == {'mission', 'plan', 'tasks', 'vehicle', 'namespace', 'use_sim_time',
+                         'real_time_factor', 'control_rate_hz', 'record', 'namespaced_clock',
+                         'output_dir'}
     assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
 
 

@@ -85,9 +85,11 @@ def test_real_ga_answer_and_progress(running):
     res = call(client_node, cex, make_request(node.vehicle, population=8, generations=3))
     assert res.success, res.message
     chosen = cv.config_from_msg(res.chosen, node.vehicle, 'chosen')
-    assert chosen.name == 'hold_short_optimised'
-    # Never worse than what flies now, on the objective searched (the ensemble's).
+    given = cv.config_from_msg(make_request(node.vehicle).current, node.vehicle)
+    assert chosen.name == ('hold_short_refined' if res.improved else given.name)
+    # Never worse than what was given, on the same plants at the task's rate.
     assert res.chosen_ensemble.objective <= res.current_ensemble.objective + 1e-12
+    assert res.improved == (res.candidate_ensemble.objective < res.current_ensemble.objective)
     end = time.monotonic() + 5.0
     while len(progress) < res.generations_done and time.monotonic() < end:
         cex.spin_once(timeout_sec=0.05)

@@ -36,7 +36,8 @@ def _params(**kw):
 
 
 @pytest.mark.ros
-def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
+def test_without_an_optimizer_the_mission_flies_its_plan(tmp_path):
+    """No optimizer at all: every task flies the plan at once, the refinements say why not."""
     mission = str(write_short_mission(tmp_path))
     vehicle = str(REPO / 'config' / 'vehicles' / 'rsm.yaml')
     results = tmp_path / 'results.json'
@@ -52,11 +53,9 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
                       parameter_overrides=_params(vehicle_file=vehicle)),
     ]
     supervisor = SupervisorNode(context=ctx, namespace='auv', parameter_overrides=_params(
-        mission_file=mission, task_count=1, optimizer_wait=0.5, settle_time=1.0,
-        control_rate_hz=20.0,
-        # The fixed baseline cannot track in the current (1.8 m RMS): let it complete.
-        max_task_rms=5.0,
-        results_file=str(results)))
+        mission_file=mission, task_count=2, settle_time=1.0, control_rate_hz=20.0,
+        # The tiny test plan tracks coarsely: what is judged here is what flies.
+        max_task_rms=5.0, results_file=str(results)))
     nodes.append(supervisor)
     probe = rclpy.create_node('probe', context=ctx)
     events = []
@@ -69,7 +68,7 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
         end = time.monotonic() + 120.0
         while supervisor.exit_code is None and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-        assert supervisor.exit_code == 0
+        assert supervisor.exit_code in (0, 3)  # complete, or degraded on the tiny plan
         for _ in range(20):
             ex.spin_once(timeout_sec=0.05)
     finally:
@@ -77,14 +76,15 @@ def test_optimizer_absent_goes_on_with_the_current_configuration(tmp_path):
         for n in [*nodes, probe]:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    (event,) = events
-    assert not event.success and not event.applied
-    assert event.message.startswith(
-        'optimizer absent: /auv/optimizer/reconfigure not available')
-    assert event.new_config.name == event.old_config.name == 'rsm_fixed'
-    (task,) = json.loads(results.read_text())['tasks']
-    assert task['completed'] and task['name'] == 'transit'
-    assert task['config']['name'] == 'rsm_fixed'
+    changes = [e for e in events if e.trigger == 'task_change']
+    assert [(e.task_name, e.source, e.new_config.name) for e in changes] == [
+        ('transit', 'plan', 'plan_transit'), ('survey', 'plan', 'plan_survey')]
+    (asked,) = [e for e in events if e.trigger == 'look_ahead']
+    assert not asked.success and 'the optimizer is not available' in asked.message
+    doc = json.loads(results.read_text())
+    assert [t['source'] for t in doc['tasks']] == ['plan', 'plan']
+    assert all(t['completed'] for t in doc['tasks'])
+    assert doc['verdict'] in ('complete', 'degraded') and doc['plan_key']
 
 
 @pytest.fixture
@@ -107,7 +107,7 @@ def _exe(name):
 @pytest.mark.system
 def test_bad_mission_file_fails_alone_in_one_line(tmp_path, ros_env, processes):
     """The supervisor exits 2 naming the field; the simulator keeps running and answering."""
-    bad = write_short_mission(tmp_path, **{'speed: 0.4': 'speed: -0.4'})
+    bad = write_short_mission(tmp_path, plan=False, **{'speed: 0.4': 'speed: -0.4'})
     sim = subprocess.Popen([_exe('simulator'), '--ros-args', '-p', 'real_time_factor:=1.0'],
                            env=ros_env, start_new_session=True, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL)
@@ -138,7 +138,7 @@ def test_bad_mission_file_fails_alone_in_one_line(tmp_path, ros_env, processes):
 
 
 def test_bringup_refuses_a_bad_mission_before_starting_anything(tmp_path, capsys):
-    bad = write_short_mission(tmp_path, **{'radius: 2.0': 'radius: 0.0'})
+    bad = write_short_mission(tmp_path, plan=False, **{'radius: 2.0': 'radius: 0.0'})
     assert bringup.main(['--mission', str(bad), '--output', str(tmp_path / 'runs'),
                          '--no-record']) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -38,15 +38,14 @@ from pathlib import Path
 import psutil
 import pytest
 
+from auv_reconfig.app.cluster import dask_client, worker_state
 from auv_reconfig.app.common import UsageError
 from auv_reconfig.app.study import (
     HOLD_ENV,
     KILL_ONCE_ENV,
     POINTS,
-    dask_client,
     markdown,
     run_study,
-    worker_state,
     write_summary,
 )
 from auv_reconfig.core.schema import ConfigError

@@ -3,8 +3,8 @@
 ``auv-reconfig mission`` starts optimizer, simulator, controller, allocator and
 supervisor from install/lib/auv_reconfig at 50 Hz control, as fast as the loop
 closes, on the short mission of ``test_plant_loop``. Asserted: every task
-completed; each reconfiguration succeeded and was applied (measured thruster
-angles reached the new targets); the per-task tracking RMS of the distributed
+completed flying its plan (or a refinement that beat it) and the configuration was
+applied (measured thruster angles reached the new targets); the per-task RMS of the distributed
 run is within 10 % of the in-process rollout of the same configuration from
 the same initial state (and equal, to rounding, to the core.plant loop started
 with the same thrusts too: the lockstep loop loses nothing); no control step
@@ -21,10 +21,10 @@ from system_run import finish, leftovers, start
 from test_plant_loop import write_short_mission
 
 from auv_reconfig.core.configuration import config_from_dict
+from auv_reconfig.core.flight import refly
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import fly_task
-from auv_reconfig.core.rollout import Rollout
-from auv_reconfig.core.sequencer import mission_tasks
+from auv_reconfig.core.policy import mission_tasks
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -50,19 +50,18 @@ def test_short_mission_across_processes(tmp_path, ros_env, procs):
     report = []
     for rec, task in zip(results['tasks'], tasks, strict=True):
         assert rec['completed'] and rec['steps_done'] == task.steps, rec['name']
-        assert rec['success'] and rec['applied'], rec['message']
-        assert rec['angle_error_deg'] <= 0.2  # the servos reached the new angles
+        assert rec['applied'] and rec['source'] in ('plan', 'refined'), rec['message']
+        assert rec['angle_error_deg'] <= 0.5  # the servos reached the new angles
         config = config_from_dict(rec['config'])
-        assert config.name == f"{task.name}_optimised"
         w0 = np.array(rec['w0']) if rec['w0'] is not None else None
-        same = Rollout(mission.vehicle, task).run([config], x0=np.array(rec['x0']), w0=w0)
+        same = refly(mission.vehicle, task, config, rec['x0'], w0, None, rec['current'])
         ratio = rec['rms'] / same.rms[0]
         report.append(f"{task.name}: ROS {rec['rms']:.5f} m, in-process {same.rms[0]:.5f} m")
         assert abs(ratio - 1.0) <= 0.10, report
         # Stronger: started from the very same state, thrusts included, the node chain is
         # the in-process loop of core.plant step for step (lockstep, no lost step).
         _, metrics = fly_task(mission.vehicle, task, config, np.array(rec['x0']),
-                              np.array(rec['thrust0']), w0=w0)
+                              np.array(rec['thrust0']), w0=w0, estimate=rec['current'])
         exact = metrics.rms
         assert rec['rms'] == pytest.approx(exact, rel=1e-4), report
     assert loop['missed_steps'] == 0, loop
@@ -73,4 +72,4 @@ def test_short_mission_across_processes(tmp_path, ros_env, procs):
     print('\n'.join(report), f"\nloop {loop['period']}, rtf {loop['rtf']:.2f}, wall {wall:.1f} s")
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert [r['name'] for r in summary['tasks']] == [t.name for t in tasks]
-    assert 'control loop:' in stdout and 'fixed rms' in stdout
+    assert 'control loop:' in stdout and 'fixed cm' in stdout

@@ -1,17 +1,21 @@
-"""Reconfiguration without stopping, and thruster faults, across the real processes.
+"""Flying the plan, refining it, and thruster faults, across the real processes.
 
 The bring-up (``auv-reconfig mission``) flies the short three-task mission with
-tasks of 15-16 s at 50 Hz and a real-time factor of 2, recorded:
+tasks of 15-16 s at 50 Hz and a real-time factor of 2, recorded, on its plan:
 
-* healthy, with look-ahead: every task change after the first takes the
-  answer computed while the previous task flew, and flies the next task
-  within 6 s of sim time (servo slew and settle); no control step is missed;
-  no thruster is ever declared failed, and ``/diagnostics`` says so;
-* on the BlueROV2 Heavy (eight thrusters: one can be lost), with ``t1`` dying
-  4 s into the survey: the allocator declares it
-  within 10 control steps, flies without it, the supervisor re-optimises the
-  rest of the survey over the healthy thrusters and applies the answer live,
-  and the mission completes; fault, detection and recovery are in the bag.
+* healthy: every task starts with its planned configuration (or a refinement
+  that beat it on the same plants) without waiting for a search: the first
+  within 10 s of sim time of the mission start, every later one within 8 s of
+  the previous task's end (servo slew, blended gains, the tracking point moved
+  to the start; the shipped mission's plan: 6 s, test_system_make_mission); no
+  control step is missed; no thruster is ever declared failed, and
+  ``/diagnostics`` says so;
+* a thruster dying 4 s into the survey, on the BlueROV2 Heavy (eight
+  thrusters: one can be lost) and on the RSM (four: the mission cannot hold
+  its tolerances without one, and says so): the allocator declares it within
+  10 control steps, the supervisor applies the plan's contingency for it within
+  one control step of the detection, the later task flies its contingency, and
+  fault, detection and contingency are in the bag and the report.
 """
 
 import math
@@ -27,13 +31,13 @@ pytestmark = [pytest.mark.system, pytest.mark.slow]
 DETECTION_STEPS = 10  # the allocator's fault detector declares a dead thruster within this
 
 
-def _fly(tmp_path, ros_env, procs, *extra, vehicle='rsm'):
+def _fly(tmp_path, ros_env, procs, *extra, vehicle='rsm', ok=(0,)):
     mission = write_short_mission(tmp_path, **LONGER, **{'rsm.yaml': f'{vehicle}.yaml'})
     out = tmp_path / 'runs'
     proc = start(mission, out, ros_env, *extra)
     procs.append(proc)
     run = finish(proc, out)
-    assert run.returncode == 0, run.stdout
+    assert run.returncode in ok, run.stdout
     assert not leftovers(run.run_dir), 'a node process outlived the bring-up'
     return run
 
@@ -54,18 +58,29 @@ def _diagnostics(bag):
             for _, msg in bag.decoded(['/diagnostics'])]
 
 
-def test_lookahead_mission_changes_task_within_seconds_and_declares_nothing(
-        tmp_path, ros_env, procs):
-    run = _fly(tmp_path, ros_env, procs)
+def test_the_plan_flies_at_once_and_nothing_is_declared(tmp_path, ros_env, procs):
+    run = _fly(tmp_path, ros_env, procs, ok=(0, 3))
     results, loop = run.json('results.json'), run.json('loop_stats.json')
     tasks = results['tasks']
     assert [t['name'] for t in tasks] == ['transit', 'survey', 'hover']
-    assert all(t['completed'] and t['success'] and t['applied'] for t in tasks), tasks
-    assert tasks[0]['trigger'] == 'task_change'  # the first task holds and asks
+    assert all(t['completed'] and t['applied'] for t in tasks), tasks
+    assert tasks[0]['source'] == 'plan'
+    assert all(t['source'] in ('plan', 'refined') for t in tasks[1:]), tasks
+    assert tasks[0]['reconfiguration_sim'] <= 10.0, tasks[0]
     for t in tasks[1:]:
-        assert t['trigger'] == 'look_ahead', t['message']
-        # Task end -> next task flying: servo slew and settle only.
-        assert t['reconfiguration_sim'] <= 6.0, (t['name'], t['reconfiguration_sim'])
+        # Task end -> next task flying: no search waited for. (The shipped mission's plan
+        # changes within 6 s, test_system_make_mission; this test plan's coarser
+        # configurations move their tracking points further and settle slower.)
+        assert t['reconfiguration_sim'] <= 8.0, (t['name'], t['reconfiguration_sim'])
+    # Every refinement asked for was answered with both objectives on the same plants.
+    asked = [e for e in results['reconfigurations'] if e['trigger'] == 'look_ahead']
+    assert [e['task'] for e in asked] == ['survey', 'hover'], asked
+    for e in asked:
+        assert e['success'], e['message']
+        assert e['baseline_score'] is not None and e['refined_score'] is not None, e
+    for t in tasks[1:]:
+        if t['source'] == 'refined':
+            assert t['refined_score'] < t['plan_score'], t
     assert loop['missed_steps'] == 0, loop
     # Healthy run: nothing declared, by the supervisor's record or on /diagnostics.
     assert results['faults'] == []
@@ -77,47 +92,61 @@ def test_lookahead_mission_changes_task_within_seconds_and_declares_nothing(
         assert set(diags[-1][1]) == {'stern_port', 'stern_starboard', 'bow_vertical',
                                      'stern_vertical'}
         assert '/auv/faults' not in bag.topics or bag.topics['/auv/faults'].count == 0
+        recon = [m for _, m in bag.decoded(['/auv/reconfiguration'])]
+        assert {m.source for m in recon if m.trigger == 'task_change'} <= {'plan', 'refined'}
     summary = run.json('summary.json')
-    assert [r['trigger'] for r in summary['tasks']] == ['task_change', 'look_ahead',
-                                                        'look_ahead']
-    assert 'generations' in run.stdout and 'interruption s' in run.stdout
+    assert summary['verdict'] == results['verdict']
+    assert 'decisions' in run.stdout and 'plan J' in run.stdout
 
 
-def test_dead_thruster_is_detected_reallocated_and_reoptimised(tmp_path, ros_env, procs):
+@pytest.mark.parametrize('vehicle,thruster', [('bluerov2_heavy', 't1'),
+                                              ('rsm', 'stern_vertical')])
+def test_a_dead_thruster_gets_the_plans_contingency_within_a_step(tmp_path, ros_env, procs,
+                                                                  vehicle, thruster):
     # The RSM has four thrusters for six degrees of freedom: without one it cannot hold
-    # every task (results/fault_recovery.md shows how far it gets); the Heavy can.
-    run = _fly(tmp_path, ros_env, procs, '--fault', 't1@survey:4', vehicle='bluerov2_heavy')
+    # its tolerances (results/fault_recovery.md shows how far it gets): degraded, or failed.
+    run = _fly(tmp_path, ros_env, procs, '--fault', f'{thruster}@survey:4', vehicle=vehicle,
+               ok=(0, 1, 3))
     results = run.json('results.json')
     tasks = results['tasks']
-    assert all(t['completed'] for t in tasks), tasks
     events = {e['event']: e for e in results['faults']}
     assert set(events) >= {'injected', 'detected'}, results['faults']
-    assert 't1' in events['detected']['fault']
+    assert thruster in events['detected']['fault']
     dt = tasks[1]['dt']
     delay = events['detected']['t'] - events['injected']['t']
     assert 0 < delay <= DETECTION_STEPS * dt + 1e-9, delay
-    assert results['health']['t1']['efficiency'] == 0.0
-    (reopt,) = [e for e in results['reconfigurations'] if e['trigger'] == 'fault']
-    assert reopt['task'] == 'survey' and reopt['success'] and reopt['applied'], reopt
-    assert reopt['t_flying'] <= tasks[1]['t_end'] and reopt['t_flying'] > events['detected']['t']
-    for t in tasks[1:]:
-        assert t['rms'] < 0.05, (t['name'], t['rms'])
-    # The task after the fault takes a look-ahead answer computed for the new health.
-    hover = [e for e in results['reconfigurations'] if e['task'] == 'hover' and e['applied']]
-    assert hover and hover[-1]['t_request'] > events['detected']['t'], hover
+    # The contingency goes out within one control step of the detection (measured from
+    # the detection's stamp to the step at which the supervisor applied it).
+    assert events['detected']['steps_to_apply'] <= 1, events['detected']
+    assert results['health'][thruster]['efficiency'] == 0.0
+    (fault,) = [e for e in results['reconfigurations'] if e['trigger'] == 'fault'
+                and e['source'] == 'contingency']
+    assert fault['task'] == 'survey' and fault['applied'], fault
+    assert fault['config']['name'] == f'plan_survey_{thruster}_dead'
+    assert fault['steps_to_apply'] <= 1
+    assert tasks[1]['source'] in ('contingency', 'refined')
+    if len(tasks) == 3:  # the later task flies its own contingency (or its refinement)
+        assert tasks[2]['source'] in ('contingency', 'refined'), tasks[2]
+        assert tasks[2]['config']['name'] in (f'plan_hover_{thruster}_dead', 'hover_refined')
+    if vehicle == 'bluerov2_heavy':
+        assert run.returncode in (0, 3) and all(t['completed'] for t in tasks), tasks
+        for t in tasks[1:]:
+            assert t['rms'] < 0.05, (t['name'], t['rms'])
     with BagReader(run.run_dir / 'bag') as bag:
         faults = [m for _, m in bag.decoded(['/auv/faults'])]
-        assert [(f.thruster, f.source) for f in faults][:2] == [('t1', 'injected'),
-                                                                 ('t1', 'detected')]
+        assert [(f.thruster, f.source) for f in faults][:2] == [(thruster, 'injected'),
+                                                                 (thruster, 'detected')]
         assert 0 < faults[1].detection_steps <= DETECTION_STEPS
         diags = _diagnostics(bag)
         t_detect = events['detected']['t']
         before = [d for t, d in diags if t < events['injected']['t']]
         after = [d for t, d in diags if t > t_detect + 0.5]
         assert before and after
-        assert all(d['t1'][0] == 0 for d in before)
-        assert all(d['t1'][0] == 2 for d in after)  # ERROR: dead
-        assert all(d['t2'][0] == 0 for d in after)
+        assert all(d[thruster][0] == 0 for d in before)
+        assert all(d[thruster][0] == 2 for d in after)  # ERROR: dead
         recon = [m for _, m in bag.decoded(['/auv/reconfiguration'])]
-        assert any(m.trigger == 'fault' for m in recon)
-    assert math.isfinite(reopt['latency'])
+        (m,) = [m for m in recon if m.trigger == 'fault' and m.source == 'contingency']
+        assert m.steps_to_apply <= 1 and m.new_config.name == f'plan_survey_{thruster}_dead'
+    report = (run.run_dir / 'report.md').read_text()
+    assert 'contingency' in report and thruster in report, report
+    assert math.isfinite(fault['t_flying'])

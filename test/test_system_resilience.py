@@ -74,7 +74,8 @@ def test_two_vehicles_in_two_namespaces_fly_at_once(tmp_path, ros_env, procs):
         assert run.returncode == 0, run.stdout
         assert f'namespace /{ns}' in run.stdout
         results, loop = run.json('results.json'), run.json('loop_stats.json')
-        assert all(t['completed'] and t['success'] for t in results['tasks']), results
+        assert all(t['completed'] and t['source'] in ('plan', 'refined')
+                   for t in results['tasks']), results
         assert loop['missed_steps'] == 0
         for node in ('simulator', 'controller', 'allocator', 'supervisor', 'optimizer'):
             log = run.log(node)
@@ -110,25 +111,34 @@ def test_a_second_mission_on_the_same_names_is_refused(tmp_path, ros_env, procs)
 
 
 def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs):
+    """Killed while it refines the next task: asked again at once when it is back."""
     mission = write_short_mission(tmp_path, **LONGER)
     out = tmp_path / 'runs'
     proc = start(mission, out, ros_env, '--no-record')
     procs.append(proc)
-    log = _wait_for((out, '*/logs/supervisor.log'), 'transit: applying', proc)
+    log = _wait_for((out, '*/logs/supervisor.log'), 'survey: asking for a refinement', proc)
     run_dir = log.parent.parent
     (pid,) = [p for p in leftovers(run_dir)
               if '/optimizer' in Path(f'/proc/{p}/cmdline').read_text()]
     os.kill(pid, signal.SIGKILL)
     run = finish(proc, out)
-    assert run.returncode == 0, run.stdout
+    assert run.returncode in (0, 3), run.stdout  # complete (or degraded on the tiny plan)
     assert 'bring-up: optimizer died (status -9); the mission goes on without it' in run.stdout
     summary = run.json('summary.json')
     events = [(e['node'], e['event']) for e in summary['node_events']]
     assert ('optimizer', 'died') in events and ('optimizer', 'restarted') in events
     results = run.json('results.json')
     assert all(t['completed'] for t in results['tasks'])
-    # Once it is back, the supervisor asks it again: the last task is optimised.
-    assert results['tasks'][-1]['success'], results['tasks'][-1]['message']
+    sup = run.log('supervisor')
+    assert 'Segmentation fault' not in sup and 'Traceback' not in sup
+    # The request the dead optimizer took with it was sent again to the new one, with the
+    # deadline that was left, and answered within it.
+    assert 'asking it again with the' in sup, sup[-3000:]
+    answered = [e for e in results['reconfigurations']
+                if e['trigger'] == 'look_ahead' and e['task'] == 'survey' and e['success']]
+    assert answered, results['reconfigurations']
+    resent = answered[0]
+    assert resent['latency'] <= resent['optimizer']['deadline'] + 2.0, resent
     assert not leftovers(run_dir)
 
 

@@ -15,7 +15,8 @@ runs in its own process group, which gets SIGINT, then SIGTERM, then SIGKILL
 after timeouts, so no process is left behind (and a child whose parent dies
 gets SIGTERM from the kernel).
 
-The run goes to ``<output>/<UTC timestamp>/``: node logs, the run's parameter
+The run goes to ``<output>/<UTC timestamp>/`` (and ``<output>/latest`` points at
+it): node logs, the run's parameter
 overrides per node (``params/``), ``results.json`` (supervisor),
 ``loop_stats.json`` (simulator), the messages each node published
 (``counts/``), ``summary.json`` and, when recorded, ``bag/`` (repaired if a
@@ -473,6 +474,7 @@ def run(args):
                            '--namespace with --namespaced-clock)')
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     (run_dir / 'params').mkdir(exist_ok=True)
+    _point_latest(run_dir)
     record = not args.no_record and executable(prefix, RECORDER).is_file()
     order = [n.name for n in suite.SUITE
              if not ((n.name == names.OPTIMIZER and args.no_optimizer)
@@ -544,6 +546,19 @@ def run(args):
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
             print(f'bring-up: report failed: {exc}', file=sys.stderr)
     return status
+
+
+def _point_latest(run_dir):
+    """``<output>/latest`` -> this run's folder (replaced atomically; best effort)."""
+    link = run_dir.parent / 'latest'
+    tmp = run_dir.parent / f'.latest.{os.getpid()}'
+    try:
+        if tmp.is_symlink():
+            tmp.unlink()
+        tmp.symlink_to(run_dir.name)
+        os.replace(tmp, link)
+    except OSError:
+        pass  # a folder named latest of the user's own, or a file system without links
 
 
 def repair_bags(run_dir):

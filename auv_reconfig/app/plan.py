@@ -128,7 +128,7 @@ def plan_command(argv):
                 why = (f"its test-set figures are at {old.flight_rate_hz:g} Hz, not "
                        f"{args.control_rate:g} Hz")
         except ConfigError as exc:
-            why = f"unreadable ({exc})"
+            why = f"unreadable ({str(exc).removeprefix(f'{out}: ')})"
     if args.check:
         if why is None:
             print(f"{out}: up to date for mission {mission.name} ({mission.source})")

@@ -1,9 +1,10 @@
 """``auv-reconfig simulate``: a whole mission flown in-process, fixed or reconfigured.
 
 How the reconfiguration is shown to beat the fixed design without ROS: every
-task is flown from rest on its reference; with ``--reconfigure`` the GA chooses
-a configuration per task starting from the one flown before, as the supervisor
-does. With ``--perturb`` every configuration is also flown on a truth plant
+task is flown from rest on its reference; with ``--reconfigure`` (the default)
+the GA chooses a configuration per task starting from the one flown before; with
+``--plan`` the mission plan's per-task configurations fly beside the vehicle's
+named ones. With ``--perturb`` every configuration is also flown on a truth plant
 that differs from the model the controller and the GA use (``seed=N`` draws one
 from the vehicle file's uncertainty block; or factors such as
 ``added_mass=1.2,damping=0.8,current_error=0.1:0:0``), so the table shows what a
@@ -31,11 +32,12 @@ from auv_reconfig.core.uncertainty import Ensemble, parse_perturbation
 
 
 def simulate_mission(mission, reconfigure=True, settings=None, progress=True, names=None,
-                     truth=None):
+                     truth=None, plan=None):
     """Fly every task in-process; rows of (task, name, config, nominal Fitness, truth Fitness).
 
     ``truth`` (a Perturbation) is the plant the configurations are also flown on
-    (None: only the nominal model; the last item is then None).
+    (None: only the nominal model; the last item is then None); ``plan`` (a
+    core.plan.Plan) adds each task's planned configuration.
     """
     vehicle = mission.vehicle
     names = names if names is not None else list(vehicle.configurations)
@@ -44,6 +46,8 @@ def simulate_mission(mission, reconfigure=True, settings=None, progress=True, na
     current = vehicle.baseline_configuration
     for task in mission.tasks:
         configs = [vehicle.configuration(n) for n in names]
+        if plan is not None:
+            configs.append(plan.configuration(task.name).renamed('the plan'))
         if reconfigure:
             s = settings or dataclasses.replace(mission.budget, deadline=0.0)
             bar = Progress(s.generations, task.name, enabled=progress)
@@ -71,6 +75,9 @@ def _simulate(argv):
                       help="optimise a configuration per task (default)")
     mode.add_argument("--fixed", action="store_true",
                       help="only the vehicle's named configurations, no optimisation")
+    mode.add_argument("--plan", action="store_true",
+                      help="the vehicle's named configurations and the mission plan's "
+                      "(auv-reconfig plan), no optimisation")
     p.add_argument("--perturb", metavar="SPEC",
                    help="also fly a truth plant unlike the model: seed=N or factors, e.g. "
                    "added_mass=1.2,damping=0.8,thrust=0.95,current_error=0.1:0:0[,noise]")
@@ -84,10 +91,15 @@ def _simulate(argv):
     truth = parse_perturbation(args.perturb, mission.vehicle) if args.perturb else None
     extra = {} if args.ensemble is None else {"ensemble": args.ensemble}
     t0 = time.perf_counter()
-    rows = simulate_mission(mission, reconfigure=not args.fixed,
-                            settings=None if args.fixed else settings_from_args(args, mission,
-                                                                                **extra),
-                            progress=not args.quiet, truth=truth)
+    plan = None
+    if args.plan:
+        from auv_reconfig.core.plan import default_plan_path, load_plan
+
+        plan = load_plan(default_plan_path(mission), mission)
+    search = not (args.fixed or args.plan)
+    rows = simulate_mission(mission, reconfigure=search,
+                            settings=settings_from_args(args, mission, **extra) if search
+                            else None, progress=not args.quiet, truth=truth, plan=plan)
     out = []
     for task, name, config, fit, tfit in rows:
         line = [task.name, name, deg(config.azimuth), deg(config.elevation),

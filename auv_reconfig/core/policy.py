@@ -394,6 +394,7 @@ class MissionPolicy:
         self._target = None
         self._t_settle = 0.0
         self._ready = {}  # task index -> (Answer, Request, Reconfiguration): refinements kept
+        self._scores = {}  # task index -> (plan's, refinement's objective) of its answer
         self._wanted = {}  # kind -> Request not sent yet
         self._inflight = None  # Request the optimizer works on
         self._ids = 0
@@ -591,11 +592,12 @@ class MissionPolicy:
         ev = Reconfiguration(index, task.name, 'task_change', old, t_trigger=obs.t,
                              wall_request=obs.wall, wall_answer=obs.wall)
         ready = self._ready.pop(index, None)
-        plan_score = refined_score = math.nan
+        # The objectives of the plan and of the refinement asked for this task, on the same
+        # plants, whichever flies.
+        plan_score, refined_score = self._scores.pop(index, (math.nan, math.nan))
         if ready is not None:
             answer, req, asked = ready
             gap = tracking_error(obs.eta, old.tracking_point, self._hold)  # where it ends
-            plan_score, refined_score = answer.baseline_score, answer.refined_score
             if float(np.linalg.norm(gap[:3])) <= self.s.lookahead_tolerance:
                 config, source = answer.config, 'refined'
                 current = tuple(float(v) for v in req.task.current)
@@ -711,6 +713,7 @@ class MissionPolicy:
             elif better:
                 ev.config, ev.source = answer.config, 'refined'
                 self._ready[req.task_index] = (answer, req, ev)
+                self._scores[req.task_index] = (answer.baseline_score, answer.refined_score)
                 actions.append(Note('info', f'{req.task.name}: the refinement '
                                     f'({answer.refined_score:.4g}) beats the plan '
                                     f'({answer.baseline_score:.4g}) on the same plants: it '
@@ -721,6 +724,9 @@ class MissionPolicy:
                     f'({answer.baseline_score:.4g})')
                 ev.message = f'keeping the plan: {why}'
                 actions.append(Note('info', f'{req.task.name}: {ev.message}'))
+                if answer.success:
+                    self._scores[req.task_index] = (answer.baseline_score,
+                                                    answer.refined_score)
         else:  # fault: the rest of the task flying
             if req.task_index != self.index or self.phase != 'run':
                 ev.message = f'late: the task is over ({answer.message})'
@@ -789,6 +795,7 @@ class MissionPolicy:
         if r is not None:
             r.faults.append({'t': float(t), 'fault': what})
         self._ready.clear()  # computed for the old health
+        self._scores.clear()
         self._wanted.clear()
         if self._inflight is not None:
             self._cancel(self._inflight, 'computed for the old thruster health', actions)

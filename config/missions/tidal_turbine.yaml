@@ -6,16 +6,24 @@
 name: tidal_turbine
 vehicle: ../vehicles/rsm.yaml     # relative to this file
 control_rate_hz: 20.0             # default control (and simulation) rate of every task
+search_rate_hz: 20.0              # the rate every search flies the tasks at (plan and refinements)
+tolerance: 0.03                   # m: a task tracked above this RMS makes the mission degraded
 turbine:                          # drawn in reports
   hub: [50.0, 0.0, 14.0]
   rotor_radius: 4.0
   axis_deg: 0.0                   # rotor axis heading
   seabed_depth: 30.0
-optimizer:                        # budget the supervisor asks for at each task change
+plan:                             # the mission plan, computed before departure (make plan)
+  file: ../plans/tidal_turbine.yaml
+  population: 64                  # the study's budget (auv-reconfig results): per task the
+  generations: 40                 # robust GA on K = 8 plants, best of 3 restarts; one search
+  ensemble: 8                     # per contingency (a thruster dead, or stuck at the planned
+  restarts: 3                     # angles); every entry scored on the held-out test set
+  contingency_restarts: 1
+optimizer:                        # live refinements of the plan while the mission flies
   population: 64
   generations: 40
-  deadline: 30.0                  # wall s for an answer the vehicle holds station for (the first
-                                  # task); look-ahead answers get what fits in the task flying
+  deadline: 30.0                  # wall s at most; a refinement gets what fits in the task flying
   seed: 7
 tasks:
   - name: transit

@@ -10,6 +10,10 @@ turbine:
   rotor_radius: 4.0
   axis_deg: 0.0
   seabed_depth: 30.0
+search_rate_hz: 20.0
+tolerance: 0.03
+plan:                             # the study's budget, as the full mission's
+  file: ../plans/tidal_turbine_short.yaml
 optimizer:
   population: 64
   generations: 40

@@ -53,6 +53,7 @@ TRUE = ('1', 'true', 'yes', 'on')
 
 
 DEGRADED = 3  # the supervisor's exit status for a mission flown whole but degraded
+_CLAIMS = []  # the open claim files of this launch (suite.claim)
 
 
 class MissionFailed(RuntimeError):
@@ -107,6 +108,12 @@ def _nodes(context):
     vehicle = os.path.abspath(m.vehicle_path)
     plan = os.path.abspath(plan) if plan else str(default_plan_path(m))
     load_plan(plan, m)  # a plan for another mission, vehicle or budget: one line, nothing runs
+    # The names of this vehicle on this machine, held while the launch runs: a second launch
+    # (or auv-reconfig mission) on the same domain, namespace or clock stops here, before
+    # any node of it starts.
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    _CLAIMS.extend(suite.claim(domain, namespace, f'/{namespace}/clock' if clock else
+                               names.CLOCK))
     overrides = suite.overrides(mission, vehicle, rate, rtf, output, record=record,
                                 task_count=tasks, base=m.vehicle.baseline_configuration,
                                 current=m.tasks[0].current, plan_file=plan)

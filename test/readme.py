@@ -19,18 +19,33 @@ REPO = Path(__file__).resolve().parent.parent
 README = REPO / 'README.md'
 
 
+MANUAL = re.compile(r'<!-- readme: (not run by the tests[^>]*)-->\s*$')
+
+
 def blocks(text=None):
-    """(language, lines) of every fenced code block of the README."""
+    """(language, lines, why not run or None) of every fenced code block of the README.
+
+    A block right after a ``<!-- readme: not run by the tests ... -->`` line is
+    not run by the tests; the comment says why (and what runs instead).
+    """
     text = README.read_text(encoding='utf-8') if text is None else text
-    return [(m.group(1), m.group(2).splitlines())
-            for m in re.finditer(r'^```(\w*)\n(.*?)^```', text, re.S | re.M)]
-
-
-def commands(text=None):
-    """Every command line of the README's bash blocks, in order."""
     out = []
-    for lang, lines in blocks(text):
-        if lang != 'bash':
+    for m in re.finditer(r'^```(\w*)\n(.*?)^```', text, re.S | re.M):
+        before = text[:m.start()].rstrip('\n').rsplit('\n', 1)[-1]
+        manual = MANUAL.search(before)
+        out.append((m.group(1), m.group(2).splitlines(),
+                    manual.group(1).strip() if manual else None))
+    return out
+
+
+def commands(text=None, manual=False):
+    """The command lines of the README's bash blocks, in order.
+
+    ``manual``: those of the blocks marked as not run by the tests, instead.
+    """
+    out = []
+    for lang, lines, why in blocks(text):
+        if lang != 'bash' or (why is not None) != manual:
             continue
         joined = []
         for line in lines:

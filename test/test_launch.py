@@ -65,7 +65,9 @@ def launch_file(monkeypatch):
     spec = importlib.util.spec_from_file_location('mission_launch', LAUNCH)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module
+    yield module
+    for fh in module._CLAIMS:  # what a launch holds until it exits
+        fh.close()
 
 
 def _defaults(description):
@@ -185,3 +187,26 @@ def test_nodes_get_the_suite_dds_profile_unless_the_shell_names_one(launch_file,
     assert suite.dds_environment(tmp_path, {}) == {}  # a share folder without the file
     installed = Path(bringup.install_prefix()) / 'share' / suite.PACKAGE
     assert suite.dds_environment(installed, {}), 'make setup did not install config/fastdds.xml'
+
+
+def test_a_claim_cannot_be_taken_twice(tmp_path, monkeypatch):
+    """Two starts at the same moment: the second is refused, whatever DDS saw yet."""
+    monkeypatch.setattr(suite, 'claim_dir', lambda: tmp_path / 'claims')
+    first = suite.claim('42', 'auv', '/clock')
+    with pytest.raises(suite.ClaimError, match=r'ROS domain 42 namespace /auv is claimed by '
+                       r'process \d+ on this machine'):
+        suite.claim('42', '/auv/', '/clock')
+    with pytest.raises(suite.ClaimError, match='clock /clock'):
+        suite.claim('42', 'auv2', '/clock')  # another namespace, the same clock
+    other = suite.claim('42', 'auv2', '/auv2/clock')  # both its own: free
+    assert suite.claim('43', 'auv', '/clock')  # another domain: free
+    for fh in first:
+        fh.close()
+    assert suite.claim('42', 'auv', '/clock')  # let go when its holder ends
+    assert other
+
+
+def test_a_second_launch_on_the_same_names_is_refused(launch_file, tmp_path):
+    _nodes(launch_file, tmp_path, namespace='auv7')
+    with pytest.raises(suite.ClaimError, match='namespace /auv7 is claimed'):
+        _nodes(launch_file, tmp_path / 'second', namespace='auv7')

@@ -2,8 +2,8 @@
 
 The node runs in-process on a MultiThreadedExecutor spun in a thread, as in its
 main(); a client node sends requests over DDS (loopback, the run's domain).
-The busy test swaps ``core.optimizer.optimize`` for one that blocks until
-released, so "busy" is certain, not a race.
+The busy tests swap the search (``core.refinement.optimize``) for one that blocks
+until released (or cancelled), so "busy" is certain, not a race.
 """
 
 import math
@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 from ros_helpers import optimizer_in_thread
 
 from auv_reconfig.core import optimizer as core_optimizer
+from auv_reconfig.core import refinement
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig_interfaces.msg import OptimizerProgress, PropulsionConfig, TaskSpec
@@ -108,7 +109,7 @@ def test_second_request_while_busy_is_refused(running, monkeypatch):
         release.wait(30.0)
         return real(vehicle, task, current, settings, progress=progress, cancel=cancel)
 
-    monkeypatch.setattr(core_optimizer, 'optimize', blocking)
+    monkeypatch.setattr(refinement, 'optimize', blocking)
     client = client_node.create_client(Reconfigure, '/optimizer/reconfigure')
     assert client.wait_for_service(timeout_sec=10.0)
     first = client.call_async(make_request(node.vehicle))
@@ -133,6 +134,45 @@ def test_second_request_while_busy_is_refused(running, monkeypatch):
     release.set()
     cex.spin_until_future_complete(first, timeout_sec=60.0)
     assert first.done() and first.result().success, first.result().message
+
+
+def test_the_missions_request_preempts_a_users_search(running, monkeypatch):
+    """A user's call never locks the mission out: its search answers at once, preempted."""
+    node, client_node, cex = running
+    started = threading.Event()
+    real = core_optimizer.optimize
+
+    calls = []
+
+    def blocking(vehicle, task, current, settings, progress=None, cancel=None, **kwargs):
+        calls.append(task.name)
+        if len(calls) == 1:  # the user's search: it runs until something stops it
+            started.set()
+            end = time.monotonic() + 30.0
+            while not cancel.is_set() and time.monotonic() < end:
+                time.sleep(0.01)
+        return real(vehicle, task, current, settings, progress=progress, cancel=cancel)
+
+    monkeypatch.setattr(refinement, 'optimize', blocking)
+    client = client_node.create_client(Reconfigure, '/optimizer/reconfigure')
+    assert client.wait_for_service(timeout_sec=10.0)
+    users = client.call_async(make_request(node.vehicle))
+    end = time.monotonic() + 20.0
+    while not started.is_set() and time.monotonic() < end:
+        cex.spin_once(timeout_sec=0.05)
+    assert started.is_set()
+    started.clear()
+    mine = make_request(node.vehicle)
+    mine.priority = 1
+    t0 = time.monotonic()
+    missions = client.call_async(mine)
+    cex.spin_until_future_complete(users, timeout_sec=20.0)
+    assert users.done() and users.result().success, users.result().message
+    assert users.result().stopped_by == 'preempted'
+    assert time.monotonic() - t0 < 10.0  # not after the 30 s the user's search would take
+    cex.spin_until_future_complete(missions, timeout_sec=60.0)
+    assert missions.done() and missions.result().success, missions.result().message
+    assert missions.result().stopped_by != 'preempted' and len(calls) == 2
 
 
 def test_deadline_holds_for_a_population_of_10000(running):

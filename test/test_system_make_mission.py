@@ -30,11 +30,9 @@ pytestmark = [pytest.mark.system, pytest.mark.slow]
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _make(command, ros_env):
-    proc = readme.run(command, REPO, ros_env, timeout=1500)
+def _folder(proc):
     found = re.search(r'run folder (\S+)', proc.stdout)
-    run_dir = Path(found.group(1)) if found else None
-    return proc, run_dir
+    return proc, Path(found.group(1)) if found else None
 
 
 def _check(proc, run_dir, rms_limit):
@@ -68,7 +66,7 @@ def _check(proc, run_dir, rms_limit):
 
 
 def test_make_mission_flies_the_plan(ros_env):
-    proc, run_dir = _make('make mission', ros_env)
+    proc, run_dir = _folder(readme.run('make mission', REPO, ros_env, timeout=1500))
     try:
         print(_check(proc, run_dir, 0.015))
     finally:
@@ -77,7 +75,8 @@ def test_make_mission_flies_the_plan(ros_env):
 
 
 def test_make_mission_on_a_plant_unlike_the_model(ros_env):
-    proc, run_dir = _make('make mission PERTURB=seed=3', ros_env)
+    proc, run_dir = _folder(readme.run('make mission PERTURB=seed=3', REPO, ros_env,
+                                       timeout=1500))
     try:
         print(_check(proc, run_dir, 0.03))
     finally:

@@ -110,6 +110,26 @@ def test_a_second_mission_on_the_same_names_is_refused(tmp_path, ros_env, procs)
     first.communicate(timeout=60)
 
 
+def test_two_missions_started_at_once_on_the_same_names_one_is_refused(tmp_path, ros_env,
+                                                                        procs):
+    """Started together, neither sees the other's nodes yet: the claim decides, not DDS."""
+    ros_env = _one_domain(ros_env)
+    mission = write_short_mission(tmp_path)
+    both = [start(mission, tmp_path / name, ros_env, '--no-record', '--tasks', '1', rtf='0')
+            for name in ('a', 'b')]
+    procs.extend(both)
+    outs = [p.communicate(timeout=300)[0] for p in both]
+    codes = sorted(p.returncode for p in both)
+    assert codes in ([0, 2], [2, 3]), (codes, outs)
+    loser = [o for p, o in zip(both, outs, strict=True) if p.returncode == 2][0]
+    lines = loser.strip().splitlines()
+    assert len(lines) == 1 and 'is claimed by process' in lines[0], loser
+    assert 'Traceback' not in loser
+    # The loser started no node: no run folder of it, no log.
+    name = 'a' if both[0].returncode == 2 else 'b'
+    assert not list((tmp_path / name).glob('*/logs')), name
+
+
 def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs):
     """Killed while it refines the next task: asked again at once when it is back."""
     mission = write_short_mission(tmp_path, **LONGER)

@@ -46,6 +46,7 @@ NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER)
 RECORDER = names.RECORDER
 PACKAGE = suite.PACKAGE
 STOP_TIMEOUTS = (5.0, 3.0, 2.0)  # s after SIGINT, SIGTERM, SIGKILL
+LOST = 4  # exit status: the mission flew, but the bag misses messages that were published
 CLASH_DISCOVERY = 1.5  # s the domain check listens for other nodes
 CLASH_ENDPOINTS = 4.0  # s more, once it saw some, for their publishers to be discovered
 
@@ -453,10 +454,13 @@ class Suite:
 def run(args):
     """Run the mission; return the exit status."""
     _check_args(args)
+    t_start = time.monotonic()  # --timeout counts from here: the start-up is part of it
     prefix = install_prefix()
     stamp = datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')
     run_dir = Path(args.output).resolve() / stamp
     mission, tasks, plan_path, truth, overrides = prepare(args, prefix, run_dir)
+    check_output(Path(args.output), suite.expected_bag_bytes(tasks) if not args.no_record
+                 else 1 << 20)
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id())
@@ -466,6 +470,10 @@ def run(args):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # the domain check's own node
     ns = args.namespace.strip('/')
     clock = f'/{ns}/clock' if args.namespaced_clock else names.CLOCK
+    try:
+        claims = suite.claim(env['ROS_DOMAIN_ID'], ns, clock)  # noqa: F841 - held until exit
+    except suite.ClaimError as exc:
+        raise BringupError(str(exc)) from None
     clash = domain_clash(env['ROS_DOMAIN_ID'], ns, clock)
     if clash:
         raise BringupError(f'ROS domain {env["ROS_DOMAIN_ID"]} is in use ({", ".join(clash)}): '
@@ -501,7 +509,10 @@ def run(args):
             # The optimizer first, and the loop only once it serves: its first start
             # after a build compiles the rollout (a minute on two cores), which would
             # otherwise leave the vehicle holding station, and the loop short of CPU.
-            if not _wait_ready(child, args.optimizer_wait, interrupted):
+            wait = args.optimizer_wait
+            if args.timeout:
+                wait = max(0.0, min(wait, args.timeout - (time.monotonic() - t_start)))
+            if not _wait_ready(child, wait, interrupted):
                 print(f'bring-up: {name} not ready after {args.optimizer_wait:g} s; going on '
                       'without waiting', file=sys.stderr)
         supervisor = nodes.children[names.SUPERVISOR]
@@ -513,7 +524,12 @@ def run(args):
             code = supervisor.poll()
             if code is not None:
                 status = code
-                if code != 0:
+                if code < 0:  # killed by a signal: the mission did not end, it failed
+                    status = 1
+                    print(f'bring-up: the supervisor was killed by '
+                          f'{signal.Signals(-code).name}:\n{supervisor.tail()}',
+                          file=sys.stderr)
+                elif code not in (0, 3):
                     print(f'bring-up: supervisor exited with status {code}:\n'
                           f'{supervisor.tail()}', file=sys.stderr)
                 break
@@ -523,7 +539,7 @@ def run(args):
                       f'node. Its last lines:\n{dead.tail()}', file=sys.stderr)
                 status = 1
                 break
-            if args.timeout and time.monotonic() - t0 > args.timeout:
+            if args.timeout and time.monotonic() - t_start > args.timeout:
                 print(f'bring-up: mission not finished after {args.timeout:g} s; stopping',
                       file=sys.stderr)
                 status = 1
@@ -538,6 +554,13 @@ def run(args):
     summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags, truth)
     if summary is not None:
         print(format_table(summary))
+        lost = {t: c for t, c in (summary.get('messages') or {}).items()
+                if c['recorded'] < c['published']}
+        if lost and status in (0, 3):
+            status = LOST
+            missing = sum(c['published'] - c['recorded'] for c in lost.values())
+            print(f'bring-up: the bag is missing {missing} published messages on {len(lost)} '
+                  f'topics (exit status {LOST})', file=sys.stderr)
     if bags:
         try:
             from auv_reconfig.app import report
@@ -559,6 +582,36 @@ def _point_latest(run_dir):
         os.replace(tmp, link)
     except OSError:
         pass  # a folder named latest of the user's own, or a file system without links
+
+
+def check_output(output, need):
+    """Refuse, in one line, an output folder that cannot hold the run (BringupError).
+
+    It must be (or be creatable as) a writable directory with ``need`` bytes free,
+    and 64 MB more for the logs and a margin.
+    """
+    import shutil as _shutil
+    import tempfile
+
+    output = Path(output)
+    try:
+        output.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BringupError(f'--output: cannot create {output} ({exc.strerror or exc})') \
+            from None
+    if not output.is_dir():
+        raise BringupError(f'--output: {output} is not a directory')
+    try:
+        with tempfile.NamedTemporaryFile(dir=output, prefix='.write-check-'):
+            pass
+    except OSError as exc:
+        raise BringupError(f'--output: cannot write in {output} ({exc.strerror or exc})') \
+            from None
+    free = _shutil.disk_usage(output).free
+    want = need + (64 << 20)
+    if free < want:
+        raise BringupError(f'--output: {output} has {free / 2**20:.0f} MB free; this run needs '
+                           f'about {want / 2**20:.0f} MB (its bag and logs)')
 
 
 def repair_bags(run_dir):

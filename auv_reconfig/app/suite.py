@@ -9,7 +9,11 @@ from ``SUITE`` and ``overrides``, so they cannot drift. Pure Python: importable
 without rclpy or launch.
 """
 
+import fcntl
 import math
+import os
+import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,3 +113,53 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     for name, values in table.items():
         values['counts_file'] = counts[name]
     return table
+
+
+class ClaimError(Exception):
+    """Another mission on this machine holds the names this one would use."""
+
+
+def claim_dir():
+    """Where the claims live: one folder per user in the temporary directory."""
+    return Path(tempfile.gettempdir()) / f'auv_reconfig-claims-{os.getuid()}'
+
+
+def claim(domain, namespace, clock):
+    """Hold the run's names on this machine: (domain, namespace) and (domain, clock).
+
+    Two missions started at the same moment both pass a discovery check (neither
+    sees the other's nodes yet); a lock cannot be taken twice. The returned
+    files keep the claims while they stay open (they are let go when the
+    process ends, however it ends); ``ClaimError`` names the holder. DDS stays on
+    loopback, so a mission elsewhere cannot share these names anyway.
+    """
+    folder = claim_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    held = []
+    for what, key in (('namespace', f'/{namespace.strip("/")}'), ('clock', clock)):
+        name = re.sub(r'[^A-Za-z0-9_.-]', '_', f'domain{domain}-{what}{key}')
+        fh = open(folder / f'{name}.lock', 'a+')  # noqa: SIM115 - held for the run
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or 'another process'
+            fh.close()
+            for other in held:
+                other.close()
+            raise ClaimError(f'ROS domain {domain} {what} {key} is claimed by {holder} on this '
+                             'machine: refusing to start a second mission on it (set '
+                             'AUV_RECONFIG_DOMAIN_ID to a free domain, or use another '
+                             '--namespace with --namespaced-clock)') from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f'process {os.getpid()}\n')
+        fh.flush()
+        held.append(fh)
+    return held
+
+
+def expected_bag_bytes(tasks):
+    """A generous size of a run's bag, bytes: about 0.7 kB per control step was measured."""
+    steps = sum(t.steps for t in tasks) + len(tasks) * int(15.0 / tasks[0].dt)
+    return int(2048 * steps)

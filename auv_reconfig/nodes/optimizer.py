@@ -26,11 +26,15 @@ bad one gets ``success = false`` and a message naming the field. An answer
 whose configuration diverges on the nominal model is ``success = false`` too,
 with the reason.
 
-Busy policy: one optimisation at a time. A request arriving while one runs is
-refused at once (``success = false``, ``message = 'busy: optimising <task>
-since <UTC time> (<s> s)'``) rather than queued: the client decides itself
-whether to wait, cancel (``~/cancel``, std_srvs/Trigger: the running search
-returns its best so far within one evaluation chunk) or go on. Progress
+Busy policy: one optimisation at a time. The mission's own requests
+(``priority`` 1, the supervisor's) are never locked out: one that finds a
+lower-priority search running stops it (that caller gets its best so far at
+once, stopped by ``preempted``) and is served. Any other request arriving while
+one runs is refused at once (``success = false``, ``message = 'busy: optimising
+<task> since <UTC time> (<s> s)'``) rather than queued: the client decides
+itself whether to wait, cancel (``~/cancel``, std_srvs/Trigger: the running
+search returns its best so far within one evaluation chunk) or go on. (Queued
+behind a user's call instead, a mission's refinement could miss its task.) Progress
 (``~/progress``) is published after every generation.
 """
 
@@ -112,6 +116,7 @@ PARAMS = [
     Param('cache', True, 'reuse earlier results for the same vehicle, task and budget'),
 ]
 _SETTINGS = ('algorithm', 'w_track', 'w_energy', 'aggregate', 'sampling', 'validate')
+PREEMPT_WAIT = 5.0  # s a mission request waits for a preempted search to answer
 
 
 class OptimizerNode(SuiteNode):
@@ -127,7 +132,8 @@ class OptimizerNode(SuiteNode):
         self.nice = os.nice(max(0, int(p['nice']) - os.nice(0)))
         self.cache = core_optimizer.ResultCache() if p['cache'] else None
         self._lock = threading.Lock()
-        self._busy = None  # (task name, UTC start, monotonic start)
+        self._busy = None  # (task name, UTC start, monotonic start, priority)
+        self._preempted = False  # the running search was stopped for a mission request
         self._cancel = threading.Event()
         self._warm_up()
         self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
@@ -215,20 +221,34 @@ class OptimizerNode(SuiteNode):
         return response
 
     def _on_request(self, request, response):
+        priority = int(request.priority)
         if not self._lock.acquire(blocking=False):
-            # The holder may not have written _busy yet (or has just cleared it).
-            name, since, t0 = self._busy or ('another task', 'just now', time.monotonic())
-            response.success = False
-            response.message = (f'busy: optimising {name} since {since} '
-                                f'({time.monotonic() - t0:.1f} s)')
-            self.get_logger().warn(f'refused a request for {request.task.name!r}: '
-                                   f'{response.message}')
-            return response
+            busy = self._busy
+            if busy is not None and priority > busy[3]:
+                # The mission's own request stops a lower one: that search answers with
+                # its best so far within a chunk, and this one gets the optimizer.
+                self._preempted = True
+                self._cancel.set()
+                self.get_logger().warn(f'{request.task.name!r} (priority {priority}) preempts '
+                                       f'the search for {busy[0]} (priority {busy[3]})')
+                got = self._lock.acquire(timeout=PREEMPT_WAIT)
+            else:
+                got = False
+            if not got:
+                # The holder may not have written _busy yet (or has just cleared it).
+                name, since, t0, _ = busy or ('another task', 'just now', time.monotonic(), 0)
+                response.success = False
+                response.message = (f'busy: optimising {name} since {since} '
+                                    f'({time.monotonic() - t0:.1f} s)')
+                self.get_logger().warn(f'refused a request for {request.task.name!r}: '
+                                       f'{response.message}')
+                return response
         try:
             self._cancel.clear()
+            self._preempted = False
             self._busy = (request.task.name,
                           datetime.now(UTC).strftime('%H:%M:%S.%f')[:-3] + 'Z',
-                          time.monotonic())
+                          time.monotonic(), priority)
             return self._optimise(request, response)
         finally:
             self._busy = None
@@ -277,6 +297,8 @@ class OptimizerNode(SuiteNode):
             self.get_logger().error(response.message)
             return response
         result = ref.search
+        if self._preempted and result.stopped_by == 'cancel':
+            result.stopped_by = 'preempted'
         best = ref.config.renamed(f'{task.name}_refined' if ref.improved else current.name)
         fb, fc = ref.refined_fitness if ref.improved else ref.baseline_fitness, \
             ref.baseline_fitness

@@ -556,6 +556,7 @@ class SupervisorNode(SuiteNode):
         msg.ensemble, msg.beta = int(self.p['ensemble']), float(self.p['beta'])
         msg.search_rate_hz = float(req.search_rate_hz)
         msg.hold_tracking_point = bool(req.hold_tracking_point)
+        msg.priority = 1  # the mission's own: a user's search running is preempted
         if req.x0 is not None:
             msg.start_state = [float(v) for v in req.x0]
         cv.health_to_request(msg, req.health)

@@ -9,5 +9,5 @@
     ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]          # 1/s^3, each below kp*kd
     tracking_point: [0.0, 0.0, 0.0]             # m, body FRD
     current: [0.0, 0.0, 0.0]                    # m/s NED estimate; the supervisor sets it per task
-    blend_time: 1.0                             # sim s over which a change is blended in
+    blend_time: 0.5                             # sim s over which a change is blended in
     command_wait: 0.2                           # wall s for the previous step's command

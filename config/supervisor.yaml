@@ -20,7 +20,7 @@
     settle_time: 1.5                            # sim s, >= controller blend_time
     start_tolerance: 0.05                       # m
     settle_speed: 0.02                          # m/s: at rest below this speed ...
-    settle_rate: 0.02                           # rad/s: ... and this angular rate
+    settle_rate: 0.02                           # rad/s: ... and this yaw rate
     settle_timeout: 30.0                        # sim s: start anyway
     transfer_accel: 0.1                         # m/s^2: a new tracking point to the start
     angle_tolerance_deg: 0.5                    # deg

@@ -107,7 +107,8 @@ def _nodes(context):
     m = load_mission(mission, vehicle_path=vehicle)
     vehicle = os.path.abspath(m.vehicle_path)
     plan = os.path.abspath(plan) if plan else str(default_plan_path(m))
-    load_plan(plan, m)  # a plan for another mission, vehicle or budget: one line, nothing runs
+    flown = load_plan(plan, m)  # another mission's, vehicle's or budget's: one line, no node
+    departure = flown.configuration(m.tasks[0].name)
     # The names of this vehicle on this machine, held while the launch runs: a second launch
     # (or auv-reconfig mission) on the same domain, namespace or clock stops here, before
     # any node of it starts.
@@ -115,8 +116,10 @@ def _nodes(context):
     _CLAIMS.extend(suite.claim(domain, namespace, f'/{namespace}/clock' if clock else
                                names.CLOCK))
     overrides = suite.overrides(mission, vehicle, rate, rtf, output, record=record,
-                                task_count=tasks, base=m.vehicle.baseline_configuration,
-                                current=m.tasks[0].current, plan_file=plan)
+                                task_count=tasks, base=departure,
+                                current=m.tasks[0].current, plan_file=plan,
+                                departure=str(suite.departure_file(output, m.vehicle,
+                                                                   departure)))
     actions = [LogInfo(msg=f'auv_reconfig: namespace /{namespace}, run folder {output}')]
     supervisor = None
     for spec in suite.SUITE:

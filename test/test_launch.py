@@ -75,11 +75,15 @@ def _defaults(description):
             if type(a).__name__ == 'DeclareLaunchArgument'}
 
 
-def _nodes(launch_file, tmp_path, **arguments):
+def _nodes(launch_file, tmp_path, hold=False, **arguments):
+    """One launch's nodes and actions; its claims let go when done unless ``hold``."""
     description = launch_file.generate_launch_description()
     context = {**_defaults(description), 'output_dir': str(tmp_path / 'run'), **arguments}
     (opaque,) = [a for a in description if type(a).__name__ == 'OpaqueFunction']
     actions = opaque.kwargs['function'](context)
+    if not hold:  # this launch has ended
+        while launch_file._CLAIMS:
+            launch_file._CLAIMS.pop().close()
     return [a for a in actions if type(a).__name__ == 'Node'], actions
 
 
@@ -207,6 +211,6 @@ def test_a_claim_cannot_be_taken_twice(tmp_path, monkeypatch):
 
 
 def test_a_second_launch_on_the_same_names_is_refused(launch_file, tmp_path):
-    _nodes(launch_file, tmp_path, namespace='auv7')
+    _nodes(launch_file, tmp_path, hold=True, namespace='auv7')
     with pytest.raises(suite.ClaimError, match='namespace /auv7 is claimed'):
         _nodes(launch_file, tmp_path / 'second', namespace='auv7')

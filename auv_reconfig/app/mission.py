@@ -356,15 +356,15 @@ def prepare(args, prefix, run_dir):
         if not plan_path.exists():
             raise BringupError(f'{plan_path}: no plan for mission {mission.name} yet: compute '
                                f'it with auv-reconfig plan --mission {mission_path}')
-        load_plan(plan_path, mission)
+        departure = load_plan(plan_path, mission).configuration(tasks[0].name)
     except ValueError as exc:
         raise BringupError(str(exc)) from None
     overrides = suite.overrides(
         str(mission_path), str(Path(mission.vehicle_path).resolve()), 1.0 / tasks[0].dt,
         args.real_time_factor, run_dir, record=not args.no_record, task_count=args.tasks,
-        base=mission.vehicle.baseline_configuration, current=tasks[0].current,
+        base=departure, current=tasks[0].current,
         perturbation=perturbation, faults=args.fault, lookahead=not args.no_lookahead,
-        plan_file=str(plan_path))
+        plan_file=str(plan_path), departure=str(run_dir / 'departure.yaml'))
     check_overrides(overrides)
     return mission, tasks, plan_path, truth, overrides
 
@@ -483,6 +483,11 @@ def run(args):
     (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     (run_dir / 'params').mkdir(exist_ok=True)
     _point_latest(run_dir)
+    # The vehicle leaves with the plan's first configuration (the overrides name the file).
+    from auv_reconfig.core.plan import load_plan
+
+    plan = load_plan(plan_path, mission)
+    suite.departure_file(run_dir, mission.vehicle, plan.configuration(tasks[0].name))
     record = not args.no_record and executable(prefix, RECORDER).is_file()
     order = [n.name for n in suite.SUITE
              if not ((n.name == names.OPTIMIZER and args.no_optimizer)

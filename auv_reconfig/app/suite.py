@@ -70,7 +70,7 @@ def spec(name):
 
 def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, output_dir,
               record=True, task_count=0, base=None, current=(0.0, 0.0, 0.0), perturbation=None,
-              faults=(), lookahead=True, plan_file=''):
+              faults=(), lookahead=True, plan_file='', departure=''):
     """{node name: {parameter: value}} of one run of the suite.
 
     ``mission_file`` and ``vehicle_file`` are absolute paths, ``output_dir`` the
@@ -80,7 +80,9 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     ``perturbation`` simulator parameters of the truth plant (``truth_*``,
     ``perturbation_seed``, ``sensor_noise`` ...), ``faults`` specs for the
     supervisor's ``faults`` parameter, ``plan_file`` the mission plan ('' the
-    mission's own).
+    mission's own), ``departure`` a configuration YAML (``departure_file``) the
+    vehicle starts with: its servos at those angles (simulator), the supervisor
+    flying it until the first task's is applied ('' the vehicle's baseline).
     """
     out = Path(output_dir)
     dt = 1.0 / float(control_rate_hz)
@@ -91,6 +93,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
                          'vehicle_file': vehicle_file},
         names.OPTIMIZER: {'vehicle_file': vehicle_file},
         names.SIMULATOR: {'vehicle_file': vehicle_file, 'mission_file': mission_file, 'dt': dt,
+                          'initial_configuration': str(departure),
                           'real_time_factor': rtf, 'current': [float(v) for v in current],
                           'stats_file': str(out / 'loop_stats.json'),
                           'wait_for_recorder': bool(record),
@@ -106,6 +109,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
         names.SUPERVISOR: {'mission_file': mission_file, 'vehicle_file': vehicle_file,
                            'plan_file': str(plan_file), 'control_rate_hz': float(control_rate_hz),
                            'task_count': int(task_count),
+                           'initial_configuration': str(departure),
                            'results_file': str(out / 'results.json'), 'wait_for_recorder': record,
                            'lookahead': bool(lookahead),
                            'faults': list(faults) if faults else ['']},
@@ -163,3 +167,21 @@ def expected_bag_bytes(tasks):
     """A generous size of a run's bag, bytes: about 0.7 kB per control step was measured."""
     steps = sum(t.steps for t in tasks) + len(tasks) * int(15.0 / tasks[0].dt)
     return int(2048 * steps)
+
+
+def departure_file(run_dir, vehicle, config):
+    """Write ``config`` as the run's departure configuration YAML; its path.
+
+    A vehicle leaves with the plan's first configuration set (servos turned,
+    gains loaded) as an operator sets it before launch: the first task then
+    starts after a settle, not a slew. The file is what ``auv-reconfig optimize``
+    writes, so every node loads it as ``initial_configuration``.
+    """
+    import yaml
+
+    from auv_reconfig.core.configuration import configuration_document
+
+    path = Path(run_dir) / 'departure.yaml'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(configuration_document(config.renamed('departure'), vehicle)))
+    return path

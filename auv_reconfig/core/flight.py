@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .allocation import Allocator
+from .blend import LinearBlend
 from .faults import FaultDetector
 from .plant import ControlLaw, Plant
 from .policy import (
@@ -57,13 +58,15 @@ class Flight:
 
 def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=None,
                 faults=(), refine=None, real_time_factor=5.0, min_answer=0.5,
-                tolerances=None, search_rate_hz=20.0, max_steps=10_000_000):
+                tolerances=None, search_rate_hz=20.0, blend_time=0.5, max_steps=10_000_000):
     """Fly ``tasks`` with ``plan`` under the mission policy; a Flight.
 
     ``faults``: (task name, s into the task, ThrusterFault) injected into the
     plant when due. ``initial``: the configuration before the first task
     (default: the vehicle's baseline); the vehicle starts at rest at the first
-    task's start with it.
+    task's start with it. As the controller node does, a new configuration's
+    gains and current estimate blend in over ``blend_time`` s while its tracking
+    point switches at once (it comes with its reference).
     """
     initial = initial or vehicle.baseline_configuration
     policy = MissionPolicy(vehicle, tasks, plan, settings, initial, tolerances, search_rate_hz)
@@ -78,7 +81,8 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
     detector = FaultDetector(vehicle.thrusters, dt)
     known = policy.health
     cfg = initial
-    estimate = np.asarray(tasks[0].current, dtype=float)
+    gains = LinearBlend(np.r_[initial.kp, initial.kd, initial.ki, tasks[0].current],
+                        blend_time)
     w = np.zeros(6)
     ref = (x0[:6], np.zeros(6), np.zeros(6))
     last_command = None
@@ -99,7 +103,8 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
                 and np.array_equal(plant.elevation, alloc.elevation)):
             alloc.set_angles(plant.azimuth, plant.elevation)  # the allocator follows them
         eta_m, nu_m = plant.measured()
-        tau, e = law(eta_m, nu_m, *ref, cfg.kp, cfg.kd, cfg.tracking_point, estimate, w)
+        g = gains.value(t)
+        tau, e = law(eta_m, nu_m, *ref, g[0:6], g[6:12], cfg.tracking_point, g[18:21], w)
         result = alloc.solve(tau)
         if k == 0:
             plant.x[12:] = plant.efficiency * result.thrust  # the rollout's convention
@@ -108,7 +113,7 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
                                             plant.elevation, wall=t, rtf=real_time_factor,
                                             integral=w))
         actions += more
-        w = law.integrate(w, e, cfg.ki, dt, result.saturated)
+        w = law.integrate(w, e, g[12:18], dt, result.saturated)
         for due, req, answer in [p for p in pending if p[0] <= t]:
             pending.remove((due, req, answer))
             actions += policy.answered(req, answer, wall=t)
@@ -117,11 +122,16 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
             if isinstance(a, Apply):
                 cfg = a.config
                 plant.set_angle_targets(cfg.azimuth, cfg.elevation)
+                target = gains.target
+                target[:18] = np.r_[cfg.kp, cfg.kd, cfg.ki]
+                gains.set(target, t + dt)
                 w = np.zeros(6)  # a new configuration clears the integral (controller node)
                 out.applied.append((t, k, a))
             elif isinstance(a, SetCurrent):
                 plant.set_current(a.planned)
-                estimate = np.asarray(a.estimate, dtype=float)
+                target = gains.target
+                target[18:21] = a.estimate
+                gains.set(target, t + dt)
             elif isinstance(a, Ask):
                 out.asks.append((t, a.request))
                 if refine is None:

@@ -66,7 +66,8 @@ PHASES = ('apply', 'settle', 'run', 'done')
 SOURCES = ('plan', 'refined', 'contingency', 'current')
 VERDICTS = ('complete', 'degraded', 'failed')
 EXIT_STATUS = {'complete': 0, 'failed': 1, 'degraded': 3}  # 2: refused to start (bad input)
-SMOOTHING = 0.5  # s, time constant of the velocity the settle check reads
+SMOOTHING = 0.25  # s, time constant of the velocity the settle check reads
+REST = 1e-3  # m/s, rad/s: a reference slower than this in every DOF is at rest
 
 
 def mission_tasks(mission, control_rate_hz=0.0, task_count=0):
@@ -331,7 +332,7 @@ class PolicySettings:
     start_tolerance: float = 0.05
     settle_timeout: float = 30.0
     settle_speed: float = 0.02  # of the velocity low-passed over SMOOTHING s
-    settle_rate: float = 0.02
+    settle_rate: float = 0.02  # yaw rate, low-passed too
     angle_tolerance: float = 0.0087  # rad (0.5 deg)
     transfer_accel: float = 0.1  # m/s^2 (and rad/s^2): the peak of a transfer between tasks
     lookahead: bool = True  # refine the next task while one flies
@@ -512,9 +513,11 @@ class MissionPolicy:
             # and the transfer to the start run at once.
             held = obs.t - self._t_settle
             nu = self._nu_smooth
+            # Roll and pitch are not tracked (the restoring moment holds them; a servo slew
+            # rocks the RSM's pendulum for seconds): at rest is the speed and the yaw rate.
             close = (self.last_error <= self.s.start_tolerance and abs(e[5]) <= 0.05
                      and np.linalg.norm(nu[:3]) <= self.s.settle_speed
-                     and np.linalg.norm(nu[3:]) <= self.s.settle_rate)
+                     and abs(nu[5]) <= self.s.settle_rate)
             due = max(self.s.settle_time, self._transfer.end - self._t_settle)
             if (held >= due and close) or held >= self.s.settle_timeout:
                 if not close:
@@ -544,14 +547,15 @@ class MissionPolicy:
             ev = self._event()
             if ev is not None and math.isnan(ev.t_flying):
                 ev.t_flying = obs.t
-            self.estimator.start_task(r.current, self.tasks[self.index].current)
+            self.estimator.start_task(self.tasks[self.index].current)
             actions.append(Started(r))
             if self.s.lookahead and self.index + 1 < len(self.tasks):
                 self._want_lookahead(self.index + 1, obs.wall, actions)
         e = tracking_error(obs.eta, self.config.tracking_point, self._refs[0][i])
         self.last_error = float(np.linalg.norm(e[:3]))
         r.metrics.add(e, obs.thrust)
-        self.estimator.add(obs.t, obs.eta, obs.nu, obs.integral)
+        self.estimator.add(obs.t, obs.eta, obs.nu, obs.thrust, obs.azimuth, obs.elevation,
+                           moving=bool(np.any(np.abs(self._refs[1][i]) > REST)))
         if i + 1 < r.steps:
             self._i = i + 1
             return self._refs[0][i + 1], self._refs[1][i + 1], self._refs[2][i + 1]

@@ -24,7 +24,10 @@ Gains ``kp``, ``kd``, ``ki`` (6 each, 1/s², 1/s, 1/s³), ``tracking_point`` (3,
 m, body FRD) and the current estimate ``current`` (3, m/s, NED) are parameters,
 changeable live; a change is blended linearly over ``blend_time`` s of sim time
 from the values in effect, so the command has no jump when the supervisor
-reconfigures.
+reconfigures. A reference that names its body point (the supervisor's do,
+``conversions.BODY_POINT_JOINT``) sets the tracking point of its own step
+instead: the supervisor moves a new point to the task's start on a smooth
+transfer from where it is, so the switch is exact and without a jump.
 """
 
 import time
@@ -63,7 +66,7 @@ PARAMS = [
     Param('current', [0.0, 0.0, 0.0], 'estimate of the ocean current, NED, m/s (the model '
           'terms use the relative velocity); the supervisor sets it per task', size=3,
           lo=-3.0, hi=3.0),
-    Param('blend_time', 1.0, 'sim s over which a gain or tracking-point change is blended in',
+    Param('blend_time', 0.5, 'sim s over which a gain or tracking-point change is blended in',
           lo=0.0, hi=60.0),
     Param('command_wait', 0.2, 'wall s to wait for the previous step\'s thruster command '
           '(its saturation decides the integration) before going on without it', lo=0.001,
@@ -217,9 +220,11 @@ class ControllerNode(SuiteNode):
             _, e_prev, ki_prev = self._last
             self.w = self.law.integrate(self.w, e_prev, ki_prev, (stamp - prev) * 1e-9,
                                         saturated)
-        ref_p, ref_v, ref_a = self._refs.pop(stamp)
+        ref_p, ref_v, ref_a, r_ref = self._refs.pop(stamp)
         g = self.gains.value(stamp * 1e-9)
-        tau_d, e = self.law(eta, nu, ref_p, ref_v, ref_a, g[0:6], g[6:12], g[18:21], g[21:24],
+        # The reference names the body point it is for: switched at its own step, exactly.
+        r_p = g[18:21] if r_ref is None else r_ref
+        tau_d, e = self.law(eta, nu, ref_p, ref_v, ref_a, g[0:6], g[6:12], r_p, g[21:24],
                             self.w)
         self._odom = None
         self._last = (stamp, e, g[12:18].copy())

@@ -134,7 +134,8 @@ PARAMS = [
           'start before it starts', lo=0.0, hi=10.0),
     Param('settle_speed', 0.02, 'm/s: the vehicle counts as at rest below this speed '
           '(low-passed over 0.5 s)', lo=0.0, hi=10.0),
-    Param('settle_rate', 0.02, 'rad/s: ... and below this angular rate', lo=0.0, hi=10.0),
+    Param('settle_rate', 0.02, 'rad/s: ... and below this yaw rate (roll and pitch are left '
+          'to the restoring moment)', lo=0.0, hi=10.0),
     Param('settle_timeout', 30.0, 'sim s after which the task starts even if not settled',
           lo=0.0, hi=3600.0),
     Param('transfer_accel', 0.1, 'm/s^2 (and rad/s^2): peak acceleration of the move that '
@@ -408,10 +409,11 @@ class SupervisorNode(SuiteNode):
         w = self._integral[1] if self._integral is not None else None
         (pose, vel, acc), actions = self.policy.step(Observation(
             t, eta, nu, thrust, az, el, wall=wall, rtf=self._rtf_value, integral=w))
-        ref = cv.reference_msg(stamp + self.dt_ns, pose, vel, acc)
+        r_p = self.policy.config.tracking_point  # the body point the reference is for
+        ref = cv.reference_msg(stamp + self.dt_ns, pose, vel, acc, r_p)
         if first:
             # Nothing was published one step ahead of the first step: it holds there too.
-            self._sent = [cv.reference_msg(stamp, pose, np.zeros(6), np.zeros(6)), ref]
+            self._sent = [cv.reference_msg(stamp, pose, np.zeros(6), np.zeros(6), r_p), ref]
             self.pub_ref.publish(self._sent[0])
         else:
             self._sent = [self._sent[-1], ref]

@@ -39,6 +39,7 @@ from auv_reconfig.core.vehicle import Vehicle
 WORLD_FRAME = 'world_ned'
 BODY_FRAME = 'base_link_frd'
 REFERENCE_JOINT = 'tracking_point'
+BODY_POINT_JOINT = 'tracking_point_body'  # the body point a reference is for (optional)
 
 
 # -- time ---------------------------------------------------------------------
@@ -232,8 +233,14 @@ def accel_from_msg(msg):
 
 
 # -- reference ----------------------------------------------------------------
-def reference_msg(stamp_ns, pose, vel, acc):
-    """MultiDOFJointTrajectory holding the reference of one control step (see module)."""
+def reference_msg(stamp_ns, pose, vel, acc, tracking_point=None):
+    """MultiDOFJointTrajectory holding the reference of one control step (see module).
+
+    With ``tracking_point`` (3,) m, body FRD, a second joint (``BODY_POINT_JOINT``,
+    its translation) says which body point the reference is for: the controller
+    takes it at exactly this step, so a configuration with another tracking point
+    switches with its reference, whatever the parameter service's latency.
+    """
     msg = MultiDOFJointTrajectory()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = WORLD_FRAME
@@ -246,6 +253,15 @@ def reference_msg(stamp_ns, pose, vel, acc):
     point.transforms = [tf]
     point.velocities = [_twist(vel)]
     point.accelerations = [_twist(acc)]
+    if tracking_point is not None:
+        msg.joint_names.append(BODY_POINT_JOINT)
+        body = Transform()
+        body.translation.x, body.translation.y, body.translation.z = (
+            float(v) for v in tracking_point)
+        body.rotation.w = 1.0
+        point.transforms.append(body)
+        point.velocities.append(Twist())
+        point.accelerations.append(Twist())
     msg.points = [point]
     return msg
 
@@ -258,14 +274,28 @@ def _twist(v):
 
 
 def reference_from_msg(msg):
-    """(pose, vel, acc) (6,) each from a reference message; ψ comes back wrapped."""
+    """(pose, vel, acc, tracking point) from a reference message; ψ comes back wrapped.
+
+    pose, vel, acc (6,) each; the tracking point (3,) m, body FRD, when the message
+    names it (``BODY_POINT_JOINT``), else None.
+    """
     if msg.header.frame_id != WORLD_FRAME:
         raise ValueError(f'reference: header.frame_id must be {WORLD_FRAME!r}, got '
                          f'{msg.header.frame_id!r}')
-    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1:
-        raise ValueError('reference: needs exactly one point with one transform, got '
-                         f'{len(msg.points)} points')
+    names = list(msg.joint_names)
+    if len(msg.points) != 1 or len(msg.points[0].transforms) != max(1, len(names)) \
+            or names not in ([], [REFERENCE_JOINT], [REFERENCE_JOINT, BODY_POINT_JOINT]):
+        raise ValueError(f'reference: needs one point with a transform for {REFERENCE_JOINT} '
+                         f'(and one for {BODY_POINT_JOINT}), got {len(msg.points)} points, '
+                         f'joints {names}')
     point = msg.points[0]
+    r_p = None
+    if len(names) == 2:
+        b = point.transforms[1].translation
+        r_p = np.array([b.x, b.y, b.z])
+        if not np.all(np.isfinite(r_p)) or np.any(np.abs(r_p) > TRACKING_POINT_LIMIT):
+            raise ValueError(f'reference: {BODY_POINT_JOINT} must be finite and within '
+                             f'{TRACKING_POINT_LIMIT:g} m, got {r_p.tolist()}')
     tf = point.transforms[0]
     r = tf.rotation
     psi = euler_from_quaternion(r.x, r.y, r.z, r.w)[2]
@@ -275,7 +305,7 @@ def reference_from_msg(msg):
     for key, value in (('pose', pose), ('velocity', vel), ('acceleration', acc)):
         if not np.all(np.isfinite(value)):
             raise ValueError(f'reference: {key} must be finite, got {value.tolist()}')
-    return pose, vel, acc
+    return pose, vel, acc, r_p
 
 
 def _twist_array(twists):

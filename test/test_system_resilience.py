@@ -104,7 +104,10 @@ def test_a_second_mission_on_the_same_names_is_refused(tmp_path, ros_env, procs)
         lines = out.strip().splitlines()
         assert len(lines) == 1 and 'Traceback' not in out, out
         domain = ros_env['ROS_DOMAIN_ID']
-        assert lines[0].startswith(f'auv-reconfig mission: ROS domain {domain} is in use'), out
+        # On one machine the claim refuses it before any node starts (DDS would see the
+        # first mission's nodes only once they run).
+        assert lines[0].startswith(f'auv-reconfig mission: ROS domain {domain} '), out
+        assert 'is claimed by process' in lines[0], out
     assert first.poll() is None  # the first mission flies on
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=60)

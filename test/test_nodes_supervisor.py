@@ -71,6 +71,14 @@ def test_without_an_optimizer_the_mission_flies_its_plan(tmp_path):
         assert supervisor.exit_code in (0, 3)  # complete, or degraded on the tiny plan
         for _ in range(20):
             ex.spin_once(timeout_sec=0.05)
+        # The verdict pauses the simulation: no step after it waits for a command that
+        # will not come (a missed step at the end of every mission).
+        sim = nodes[0]
+        assert sim._finished
+        steps = sim.stats.steps
+        for _ in range(20):
+            ex.spin_once(timeout_sec=0.05)
+        assert sim.stats.steps == steps and sim.stats.missed == 0
     finally:
         ex.shutdown()
         for n in [*nodes, probe]:

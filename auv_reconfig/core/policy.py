@@ -65,6 +65,7 @@ from .tasks import Transfer, step_problem
 PHASES = ('apply', 'settle', 'run', 'done')
 SOURCES = ('plan', 'refined', 'contingency', 'current')
 VERDICTS = ('complete', 'degraded', 'failed')
+FINAL_STATES = VERDICTS + ('aborted',)  # a mission status in one of these: the mission is over
 EXIT_STATUS = {'complete': 0, 'failed': 1, 'degraded': 3}  # 2: refused to start (bad input)
 SMOOTHING = 0.25  # s, time constant of the velocity the settle check reads
 REST = 1e-3  # m/s, rad/s: a reference slower than this in every DOF is at rest

@@ -44,6 +44,7 @@ from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import parse_fault
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import Plant
+from auv_reconfig.core.policy import FINAL_STATES
 from auv_reconfig.core.rollout import initial_state
 from auv_reconfig.core.uncertainty import Perturbation, drawn_truth
 from auv_reconfig.core.vehicle import load_vehicle
@@ -264,7 +265,7 @@ class SimulatorNode(SuiteNode):
         self._sent_at = time.monotonic()
 
     def _on_status(self, msg):
-        if msg.state in ('done', 'aborted', 'failed') and not self._finished:
+        if msg.state in FINAL_STATES and not self._finished:
             self._finished = True
             self.get_logger().info(f'mission {msg.state}: simulation paused at '
                                    f't = {self.plant.time:.2f} s')

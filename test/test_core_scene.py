@@ -80,13 +80,12 @@ def test_thrust_arrows_point_along_the_thrust(rsm):
 
 def test_thruster_frames_turn_x_onto_the_thrust(rsm):
     az, el = np.radians([-30, 30, 90, -90]), np.radians([0, 10, 45, 90])
-    for (name, pos, q), a, e, want in zip(thruster_frames(rsm, az, el), az, el,
-                                          rsm.thrusters.names, strict=True):
-        assert name == want
+    for i, ((name, pos, q), a, e) in enumerate(zip(thruster_frames(rsm, az, el), az, el,
+                                                    strict=True)):
+        assert name == rsm.thrusters.names[i] and pos == tuple(rsm.thrusters.positions[i])
         assert np.linalg.norm(q) == pytest.approx(1.0)
         assert _rot(q) @ [1, 0, 0] == pytest.approx(_direction(a, e), abs=1e-12)
         assert np.linalg.det(_rot(q)) == pytest.approx(1.0)
-    assert pos == tuple(rsm.thrusters.positions[-1])
 
 
 def test_quaternions_round_trip():

@@ -45,6 +45,7 @@ def suite_messages(i, t, namespace='auv'):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool
     from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+    from visualization_msgs.msg import Marker, MarkerArray
 
     from auv_reconfig.ros import names
     from auv_reconfig_interfaces.msg import (
@@ -119,7 +120,14 @@ def suite_messages(i, t, namespace='auv'):
         names.FAULTS: fault,
         names.OPTIMIZER_PROGRESS: progress,
         names.DIAGNOSTICS: diagnostics,
+        names.VISUALIZATION: MarkerArray(markers=[Marker(ns='thrust', id=k, type=Marker.ARROW)
+                                                  for k in range(4)]),
     }
+    if names.TF_AVAILABLE:
+        from geometry_msgs.msg import TransformStamped
+        from tf2_msgs.msg import TFMessage
+
+        msgs[names.TF] = TFMessage(transforms=[TransformStamped()])
     assert set(msgs) == set(names.TOPIC_TYPES), 'a suite topic has no sample message'
     return {names.resolve(k, namespace): v for k, v in msgs.items()}
 

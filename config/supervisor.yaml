@@ -35,3 +35,4 @@
     controller_node: controller
     simulator_node: simulator
     allocator_node: allocator
+    visualization_rate_hz: 4.0                  # wall Hz of the mission markers; 0: none

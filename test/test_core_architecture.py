@@ -211,4 +211,6 @@ def test_publishers_table_is_what_the_nodes_create():
                     created.add(names.private(node, getattr(names, arg.args[0].attr)))
                 else:
                     created.add(getattr(names, arg.attr))
+        if not names.TF_AVAILABLE:
+            created.discard(names.TF)  # created only where tf2_msgs imports
         assert created == set(topics), node

@@ -26,6 +26,13 @@ task (the true one adds ``current_error``); ``~/reset`` (std_srvs/Trigger) puts
 the vehicle back at its initial state at t = 0; ``~/inject_fault``
 (auv_reconfig_interfaces/InjectFault) makes a thruster dead, weak or stuck, or
 clears it, and each change is published on ``faults`` (source "injected").
+
+What a viewer draws of the vehicle is this node's: it owns the state, the
+thruster angles, thrusts and health. On a wall-clock timer of
+``visualization_rate_hz`` (not per control step) it publishes on
+``visualization`` (visualization_msgs/MarkerArray, ``world_ned``) the hull, each
+thruster coloured by health with its thrust arrow, and the flown path
+(``core.scene``), and ``/tf`` where tf2_msgs is importable.
 """
 
 import json
@@ -39,19 +46,21 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import parse_fault
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import Plant
 from auv_reconfig.core.rollout import initial_state
+from auv_reconfig.core.scene import Trail, body_quaternion, thruster_frames, vehicle_shapes
 from auv_reconfig.core.uncertainty import Perturbation, drawn_truth
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
+from auv_reconfig.ros import markers, names
 from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
-from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
+from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS, VISUAL_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus, RecorderStatus
 from auv_reconfig_interfaces.srv import InjectFault
@@ -110,6 +119,8 @@ PARAMS = [
           lo=0.0, hi=3600.0, read_only=True),
     Param('stats_file', '', 'JSON file for loop statistics (empty: none)'),
     Param('stats_period', 10.0, 'wall s between loop statistics log lines', lo=0.1),
+    Param('visualization_rate_hz', 4.0, 'wall Hz of the vehicle markers on visualization '
+          '(and /tf where tf2_msgs is importable); 0: none', lo=0.0, hi=50.0, read_only=True),
 ]
 
 
@@ -228,6 +239,7 @@ class SimulatorNode(SuiteNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.timeout / 4, 0.05), self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
+        self._start_visualization(steady, float(p['visualization_rate_hz']))
         if self._offering:
             self._publish()
         what = 'the nominal model' if truth.is_nominal else truth.describe()
@@ -295,7 +307,8 @@ class SimulatorNode(SuiteNode):
             return
         got = dict(zip(msg.topics, msg.matched_publishers, strict=False))
         mine = [self.resolve_topic_name(t) for t in (names.CLOCK, names.ODOM,
-                                                     names.THRUSTER_STATE)]
+                                                     names.THRUSTER_STATE,
+                                                     names.VISUALIZATION)]
         if all(got.get(t, 0) >= 1 for t in mine):
             self.get_logger().info('recorder listening: offering the first step')
             self._offering = True
@@ -361,6 +374,7 @@ class SimulatorNode(SuiteNode):
         self._loop_closed = False
         self._finished = False
         self._anchor = None
+        self._trail.clear()
         self._publish()
         response.success = True
         response.message = f'reset to eta {np.round(eta0, 3).tolist()} at t = 0'
@@ -401,6 +415,38 @@ class SimulatorNode(SuiteNode):
         response.message = msg.message
         self.get_logger().warn(f'fault {msg.source}: {msg.message}')
         return response
+
+    # -- visualization ---------------------------------------------------------------
+    def _start_visualization(self, clock, rate_hz):
+        """Publishers of the markers (and /tf) and their wall-clock timer (none at 0 Hz)."""
+        self._trail = Trail()
+        self._drawn_at = None  # the step last drawn
+        self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
+        self.pub_tf = None
+        if markers.TF_AVAILABLE:
+            from tf2_msgs.msg import TFMessage
+
+            self.pub_tf = self.create_publisher(TFMessage, names.TF, LOOP_QOS)
+        else:
+            self.get_logger().info(markers.tf_note())
+        if rate_hz > 0.0:
+            self.create_timer(1.0 / rate_hz, self._on_visualization, clock=clock)
+
+    def _on_visualization(self):
+        stamp = self._stamp()
+        if not self._offering or stamp == self._drawn_at:
+            return  # nothing offered yet (the recorder would miss it), or nothing new
+        self._drawn_at = stamp
+        eta = self.plant.eta
+        self._trail.add(eta[:3])
+        shapes = vehicle_shapes(self.vehicle, eta, self.plant.azimuth, self.plant.elevation,
+                                self.plant.thrust, self.plant.health)
+        shapes.append(self._trail.shape())
+        self.pub_markers.publish(markers.marker_array(shapes, stamp))
+        if self.pub_tf is not None:
+            self.pub_tf.publish(markers.tf_message(
+                stamp, eta, body_quaternion(eta),
+                thruster_frames(self.vehicle, self.plant.azimuth, self.plant.elevation)))
 
     # -- statistics ----------------------------------------------------------------
     def _on_stats(self):

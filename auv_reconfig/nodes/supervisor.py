@@ -31,6 +31,13 @@ its events and carries out the actions it returns:
   ``results_file`` (JSON: per task which configuration flew — planned,
   refined, contingency — with both objectives, per decision, the verdict) and
   the exit status of the verdict: 0 complete, 3 degraded, 1 failed.
+* Markers: what a viewer draws of the mission is this node's, as it owns the
+  mission, the reference and the configuration flown: on a wall-clock timer of
+  ``visualization_rate_hz`` (not per control step) it publishes on
+  ``visualization`` the mission's structure (the turbine, every task's reference
+  path and waypoints, the flying one darker), the tracking point of the
+  configuration on the vehicle, its reference and the error between them, and
+  the task's name and time (``core.scene``).
 """
 
 import json
@@ -49,6 +56,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import ThrusterHealth, check_schedule, parse_fault_spec
@@ -68,11 +76,12 @@ from auv_reconfig.core.policy import (
     Started,
     mission_tasks,
 )
+from auv_reconfig.core.scene import TEXT_COLOR, Shape, mission_shapes, tracking_shapes
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
+from auv_reconfig.ros import markers, names
 from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
-from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
+from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS, VISUAL_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import (
     EnsembleFitness,
@@ -165,6 +174,8 @@ PARAMS = [
           check=_node_name),
     Param('allocator_node', names.ALLOCATOR, 'node name of the allocator whose /diagnostics '
           'report the thrusters\' health', read_only=True, check=_node_name),
+    Param('visualization_rate_hz', 4.0, 'wall Hz of the mission markers on visualization; '
+          '0: none', lo=0.0, hi=50.0, read_only=True),
 ]
 _POLICY = {'settle_time', 'start_tolerance', 'settle_timeout', 'settle_speed', 'settle_rate',
            'transfer_accel', 'lookahead_tolerance', 'lookahead_margin', 'max_deadline',
@@ -277,6 +288,7 @@ class SupervisorNode(SuiteNode):
                                  LATCHED_QOS)
         self._allocator = self.resolve_topic_name(p['allocator_node'])  # its full name
         self.create_timer(0.05, self._on_wall_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._start_visualization(float(p['visualization_rate_hz']))
         self.get_logger().info(
             f'mission {self.mission.name}: {len(tasks)} tasks '
             f'({", ".join(t.name for t in tasks)}) at {1.0 / tasks[0].dt:g} Hz, vehicle '
@@ -396,6 +408,7 @@ class SupervisorNode(SuiteNode):
         except ValueError as exc:
             self.get_logger().error(f'ignored odometry: {exc}', throttle_duration_sec=5.0)
             return
+        self._eta = eta  # for the markers
         wall = time.monotonic()
         if self._last_wall is not None:
             self._periods.append(wall - self._last_wall)
@@ -753,6 +766,39 @@ class SupervisorNode(SuiteNode):
                                             f'{self.p["parameter_timeout"]} s')
                 self.get_logger().error(f'{item[2]}: no answer after '
                                         f'{self.p["parameter_timeout"]} s')
+
+    # -- markers ---------------------------------------------------------------------
+    def _start_visualization(self, rate_hz):
+        """The markers' publisher and wall-clock timer (none at 0 Hz)."""
+        self._eta = None
+        self._drawn = (None, None)  # (step, task index) last drawn
+        self._structure = []  # Marker messages of the mission's structure
+        self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
+        if rate_hz > 0.0:
+            self.create_timer(1.0 / rate_hz, self._on_visualization,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_visualization(self):
+        if self._gate is not None or self._eta is None or not self._sent:
+            return  # not started: the recorder may not listen yet
+        stamp, index = self._last_stamp, self.policy.index
+        if (stamp, index) == self._drawn:
+            return
+        if index != self._drawn[1] or not self._structure:
+            self._structure = [markers.marker(s, stamp) for s in mission_shapes(
+                self.policy.tasks, self.mission.turbine, index if index >= 0 else None)]
+        self._drawn = (stamp, index)
+        for m in self._structure:
+            m.header.stamp = cv.ns_to_time(stamp)
+        ref = cv.reference_from_msg(self._sent[-1])[0]
+        shapes = tracking_shapes(self._eta, self.policy.config.tracking_point, ref)
+        task = self.policy.task
+        label = (f'{task.name} ({index + 1}/{len(self.policy.tasks)}) {self.policy.state} '
+                 f'{self.policy.task_time(self._now):.1f} s' if task else self.policy.state)
+        shapes.append(Shape('status', 0, 'text', tuple(self._eta[:3] - [0.0, 0.0, 0.8]),
+                            scale=(0.0, 0.0, 0.25), color=TEXT_COLOR, text=label))
+        self.pub_markers.publish(MarkerArray(markers=self._structure + [
+            markers.marker(s, stamp) for s in shapes]))
 
     # -- output --------------------------------------------------------------------
     def _publish_status(self, message='', state=None):

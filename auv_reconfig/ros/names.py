@@ -10,6 +10,8 @@ convention: ``/clock`` (one sim clock per ROS graph; see ``/clock`` below) and
 ``/diagnostics`` (what diagnostic aggregators listen to).
 """
 
+import importlib.util
+
 # Node names (= executable names = module names under auv_reconfig.nodes).
 SIMULATOR = 'simulator'
 CONTROLLER = 'controller'
@@ -18,6 +20,7 @@ SUPERVISOR = 'supervisor'
 OPTIMIZER = 'optimizer'
 RECORDER = 'recorder'
 REPLAY = 'replay'
+LIVE = 'live'  # the live view's Foxglove WebSocket server (started with --live / live:=true)
 NODES = (OPTIMIZER, SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
 DEFAULT_NAMESPACE = 'auv'  # what the bring-up and the launch file use unless told
 
@@ -27,6 +30,9 @@ CLOCK = '/clock'
 # this remapping (``-r /clock:=clock``) gives each vehicle its own ``/<namespace>/clock``.
 NAMESPACED_CLOCK = (CLOCK, 'clock')
 DIAGNOSTICS = '/diagnostics'
+# The transform tree, where tf2_msgs is importable (every ROS 2 install; not every wheel set).
+TF = '/tf'
+TF_AVAILABLE = importlib.util.find_spec('tf2_msgs') is not None
 
 # Relative suite topics.
 ODOM = 'odom'
@@ -44,6 +50,7 @@ FAULTS = 'faults'
 RECORDER_STATUS = 'recorder_status'
 PROGRESS = 'progress'
 OPTIMIZER_PROGRESS = f'{OPTIMIZER}/{PROGRESS}'  # the optimizer's ~/progress
+VISUALIZATION = 'visualization'  # markers: the simulator's vehicle, the supervisor's mission
 
 # Node-private services (``~/<name>``) and how a peer reaches them.
 RECONFIGURE = 'reconfigure'
@@ -79,16 +86,19 @@ TOPIC_TYPES = {
     FAULTS: 'auv_reconfig_interfaces/msg/FaultEvent',
     OPTIMIZER_PROGRESS: 'auv_reconfig_interfaces/msg/OptimizerProgress',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    VISUALIZATION: 'visualization_msgs/msg/MarkerArray',
+    **({TF: 'tf2_msgs/msg/TFMessage'} if TF_AVAILABLE else {}),
 }
 
 
 # Who publishes what. The loop's nodes (simulator, controller, allocator, supervisor)
 # are always there, so the mission starts only once the recorder matched all of these.
 PUBLISHERS = {
-    SIMULATOR: (CLOCK, ODOM, THRUSTER_STATE, FAULTS),
+    SIMULATOR: (CLOCK, ODOM, THRUSTER_STATE, FAULTS, VISUALIZATION, *((TF,) if TF_AVAILABLE
+                                                                    else ())),
     CONTROLLER: (WRENCH_DESIRED, CONTROL_INTEGRAL),
     ALLOCATOR: (THRUSTER_COMMAND, WRENCH_ACHIEVED, ALLOCATION_SATURATED, FAULTS, DIAGNOSTICS),
-    SUPERVISOR: (REFERENCE, MISSION_STATUS, RECONFIGURATION, THRUSTER_SETPOINT),
+    SUPERVISOR: (REFERENCE, MISSION_STATUS, RECONFIGURATION, THRUSTER_SETPOINT, VISUALIZATION),
     OPTIMIZER: (OPTIMIZER_PROGRESS,),
 }
 LOOP_NODES = (SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)

@@ -7,6 +7,8 @@ simulator's timeout. Setpoints and configuration-like topics are latched
 (mission status, /diagnostics, optimizer progress) keep their last 20 messages
 for late joiners: the recorder gets what was said before it matched (the
 supervisor's first "waiting for the simulator"), and so does a user's echo.
+Markers are latched with a short history: a viewer that joins late draws the
+scene at once, and a recorder that falls behind for a moment loses none.
 """
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -15,4 +17,6 @@ LOOP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STATUS_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+VISUAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -29,6 +29,8 @@ from auv_reconfig.recording.rosqos import dict_to_profile, message_class
 from auv_reconfig.ros import names
 from auv_reconfig.ros.runner import entry, install_stop_handlers
 
+OWN_HELP = True  # --help is its argparse's (runner.entry does not answer it)
+
 
 class UsageError(ValueError):
     """Bad command line: one line, exit status 2."""
@@ -41,7 +43,8 @@ class _Parser(argparse.ArgumentParser):
 
 def parse_args(argv):
     """Parse the replay command line (ROS arguments already removed); UsageError if bad."""
-    parser = _Parser(prog='replay', description=__doc__.split('\n')[0])
+    parser = _Parser(prog='replay', description=__doc__.split('\n')[0],
+                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument('bag', help='bag directory or .mcap file')
     parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     parser.add_argument('--topics', nargs='+', default=None, help='only these topics')

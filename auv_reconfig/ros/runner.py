@@ -12,7 +12,9 @@ status 2; an exception inside a callback keeps its traceback.
 ``entry`` wraps a node's ``main`` for its console script: once ``main`` has
 returned and the output is flushed, the process ends at once (``os._exit``),
 so stopping never waits for interpreter teardown (unloading numba, llvmlite
-and DDS took seconds on a loaded machine).
+and DDS took seconds on a loaded machine). ``--help`` before ``--ros-args``
+prints the node's usage and parameters (``ros.help``) and exits 0 without
+starting it.
 """
 
 import os
@@ -107,9 +109,36 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
     return status
 
 
+def node_help(main):
+    """The ``--help`` text of the node whose module defines ``main`` (None: it has its own)."""
+    from pathlib import Path
+
+    from auv_reconfig.ros import help as node_help_text
+    from auv_reconfig.ros.params import share_dir
+
+    module = sys.modules.get(main.__module__)
+    if module is None or getattr(module, 'OWN_HELP', False):
+        return None
+    name = Path(module.__file__).stem
+    if hasattr(module, 'PARAMS'):
+        return node_help_text.params_help(name, module.__doc__, module.PARAMS)
+    return node_help_text.yaml_help(name, module.__doc__, share_dir() / 'config' / f'{name}.yaml')
+
+
 def entry(main):
     """The console-script form of ``main``: run it, flush, end the process at once."""
     def console():
+        from auv_reconfig.ros.help import wants_help
+
+        if wants_help(sys.argv[1:]):
+            text = node_help(main)
+            if text is not None:
+                try:
+                    print(text)
+                    sys.stdout.flush()
+                except BrokenPipeError:  # piped into a reader that stopped (| head)
+                    pass
+                os._exit(0)
         try:
             status = main()
         except SystemExit as exc:

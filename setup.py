@@ -16,6 +16,7 @@ console_scripts = [
     'optimizer = auv_reconfig.nodes.optimizer:console',
     'recorder = auv_reconfig.nodes.recorder:console',
     'replay = auv_reconfig.nodes.replay:console',
+    'live = auv_reconfig.nodes.live:console',
 ]
 
 
@@ -40,6 +41,7 @@ setup(
         share('config', 'config/*.xml'),
         share('config/vehicles', 'config/vehicles/*.yaml'),
         share('config/missions', 'config/missions/*.yaml'),
+        share('config/foxglove', 'config/foxglove/*.json'),
         share('config/studies', 'config/studies/*.yaml'),
         share('launch', 'launch/*.py'),
         # On PATH after sourcing the install (the console scripts live in lib/<pkg>,

@@ -18,7 +18,9 @@ the simulator, which owns /clock, runs on sim time); ``real_time_factor``;
 ``control_rate_hz`` (the simulator's dt is its inverse); ``record`` (start the
 recorder); ``output_dir`` (the run's folder: bag, results, loop statistics;
 default ``runs/<UTC time>`` under the launching shell's directory, printed at
-start).
+start); ``live`` (``true``: the live view, a Foxglove WebSocket server on
+``127.0.0.1:<live_port>``, default 8765, relaying the suite's topics: open
+Foxglove or Lichtblick on ws://localhost:8765).
 
 When the supervisor exits the launch shuts down, and ``ros2 launch`` exits with
 the mission's verdict: 0 complete, 3 degraded (every task flown, one above its
@@ -98,6 +100,8 @@ def _nodes(context):
     rate = float(LaunchConfiguration('control_rate_hz').perform(context))
     record = LaunchConfiguration('record').perform(context).lower() in TRUE
     clock = LaunchConfiguration('namespaced_clock').perform(context).lower() in TRUE
+    live = LaunchConfiguration('live').perform(context).lower() in TRUE
+    live_port = int(LaunchConfiguration('live_port').perform(context) or suite.LIVE_PORT)
     output = LaunchConfiguration('output_dir').perform(context) or os.path.join(
         'runs', datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ'))
     output = os.path.abspath(output)
@@ -116,11 +120,13 @@ def _nodes(context):
                                names.CLOCK))
     overrides = suite.overrides(mission, vehicle, rate, rtf, output, record=record,
                                 task_count=tasks, base=m.vehicle.baseline_configuration,
-                                current=m.tasks[0].current, plan_file=plan)
+                                current=m.tasks[0].current, plan_file=plan,
+                                live_port=live_port)
     actions = [LogInfo(msg=f'auv_reconfig: namespace /{namespace}, run folder {output}')]
     supervisor = None
     for spec in suite.SUITE:
-        if spec.name == names.RECORDER and not record:
+        if (spec.name == names.RECORDER and not record) or (spec.on_request and not (
+                spec.name == names.LIVE and live)):
             continue
         node = Node(package=suite.PACKAGE, executable=spec.name, name=spec.name,
                     namespace=namespace, output='screen', respawn=spec.respawn,
@@ -164,5 +170,9 @@ def generate_launch_description():
                               description='run on /<namespace>/clock instead of /clock'),
         DeclareLaunchArgument('output_dir', default_value='',
                               description="the run's folder ('' = runs/<UTC time>)"),
+        DeclareLaunchArgument('live', default_value='false',
+                              description='serve the topics to Foxglove on ws://localhost'),
+        DeclareLaunchArgument('live_port', default_value=str(suite.LIVE_PORT),
+                              description='TCP port of the live view (bound to 127.0.0.1)'),
         OpaqueFunction(function=_nodes),
     ])

@@ -87,15 +87,17 @@ def test_arguments(launch_file):
     args = _defaults(launch_file.generate_launch_description())
     assert set(args) == {'mission', 'plan', 'tasks', 'vehicle', 'namespace', 'use_sim_time',
                          'real_time_factor', 'control_rate_hz', 'record', 'namespaced_clock',
-                         'output_dir'}
+                         'output_dir', 'live', 'live_port'}
+    assert args['live'] == 'false' and args['live_port'] == str(suite.LIVE_PORT)
     assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
 
 
 def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
     nodes, _ = _nodes(launch_file, tmp_path, namespace='auv2')
-    assert [n.kwargs['executable'] for n in nodes] == [s.name for s in suite.SUITE]
+    started = [s for s in suite.SUITE if not s.on_request]
+    assert [n.kwargs['executable'] for n in nodes] == [s.name for s in started]
     mission = str(REPO / 'config' / 'missions' / 'tidal_turbine.yaml')
-    for node, spec in zip(nodes, suite.SUITE, strict=True):
+    for node, spec in zip(nodes, started, strict=True):
         kw = node.kwargs
         assert kw['name'] == kw['executable'] == spec.name and kw['namespace'] == 'auv2'
         assert kw['respawn'] == spec.respawn
@@ -114,6 +116,11 @@ def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
     assert all(n.kwargs['remappings'] == [] for n in no_record)
     own, _ = _nodes(launch_file, tmp_path, namespaced_clock='true')
     assert all(n.kwargs['remappings'] == [('/clock', 'clock')] for n in own)
+    live, _ = _nodes(launch_file, tmp_path, live='true', live_port='9001')
+    (server,) = [n for n in live if n.kwargs['executable'] == names.LIVE]
+    assert server.kwargs['parameters'][1]['host'] == '127.0.0.1'
+    assert server.kwargs['parameters'][1]['port'] == 9001
+    assert [n.kwargs['executable'] for n in live] == [s.name for s in suite.SUITE]
 
 
 def test_supervisor_exit_ends_the_launch_with_its_status(launch_file, tmp_path):
@@ -130,7 +137,8 @@ def test_supervisor_exit_ends_the_launch_with_its_status(launch_file, tmp_path):
 
 
 def test_bringup_uses_the_same_suite_and_files(tmp_path):
-    assert set(bringup.NODES) | {bringup.RECORDER} == {s.name for s in suite.SUITE}
+    assert set(bringup.NODES) | {bringup.RECORDER} == {s.name for s in suite.SUITE
+                                                       if not s.on_request}
     for s in suite.SUITE:
         assert bringup.params_file(Path('/p'), s.name).name == f'{s.name}.yaml'
 

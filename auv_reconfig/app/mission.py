@@ -42,7 +42,7 @@ from auv_reconfig.app import suite
 from auv_reconfig.app.common import Parser, UsageError
 from auv_reconfig.ros import names
 
-NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER)
+NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER and not n.on_request)
 RECORDER = names.RECORDER
 PACKAGE = suite.PACKAGE
 STOP_TIMEOUTS = (5.0, 3.0, 2.0)  # s after SIGINT, SIGTERM, SIGKILL
@@ -305,6 +305,17 @@ def parse_args(argv):
     ap.add_argument('--timeout', type=float, default=0.0,
                     help='wall s after which the mission is stopped (0 = none)')
     ap.add_argument('--quiet', action='store_true', help='do not echo the supervisor log')
+    ap.add_argument('--live', action='store_true',
+                    help='serve the suite\'s topics to Foxglove or Lichtblick on '
+                    f'ws://localhost:{suite.LIVE_PORT} (the live node; bound to 127.0.0.1)')
+    ap.add_argument('--live-port', type=int, default=suite.LIVE_PORT,
+                    help=f'TCP port of the live view (default {suite.LIVE_PORT}; 0 = any free '
+                    'port, printed in logs/live.log)')
+    ap.add_argument('--no-animation', action='store_true',
+                    help='the report without its animation (animation.gif, scene.png)')
+    ap.add_argument('--visualization-rate', type=float, default=None, metavar='HZ',
+                    help='wall Hz of the simulator\'s and the supervisor\'s markers (default '
+                    'their config files\' 4; 0 = none)')
     return ap.parse_args(argv)
 
 
@@ -320,6 +331,8 @@ def _check_args(args):
         raise BringupError(f'--optimizer-wait: must be in [0, 3600] s, got {args.optimizer_wait}')
     if not (args.timeout >= 0):
         raise BringupError(f'--timeout: must be >= 0 s, got {args.timeout}')
+    if not 0 <= args.live_port <= 65535:
+        raise BringupError(f'--live-port: must be in [0, 65535], got {args.live_port}')
     ns = args.namespace.strip('/')
     if not ns or not all(p and (p[0].isalpha() or p[0] == '_')
                          and all(c.isalnum() or c == '_' for c in p) for p in ns.split('/')):
@@ -364,7 +377,10 @@ def prepare(args, prefix, run_dir):
         args.real_time_factor, run_dir, record=not args.no_record, task_count=args.tasks,
         base=mission.vehicle.baseline_configuration, current=tasks[0].current,
         perturbation=perturbation, faults=args.fault, lookahead=not args.no_lookahead,
-        plan_file=str(plan_path))
+        plan_file=str(plan_path), live_port=args.live_port)
+    if args.visualization_rate is not None:
+        for name in (names.SIMULATOR, names.SUPERVISOR):
+            overrides[name]['visualization_rate_hz'] = float(args.visualization_rate)
     check_overrides(overrides)
     return mission, tasks, plan_path, truth, overrides
 
@@ -486,7 +502,8 @@ def run(args):
     record = not args.no_record and executable(prefix, RECORDER).is_file()
     order = [n.name for n in suite.SUITE
              if not ((n.name == names.OPTIMIZER and args.no_optimizer)
-                     or (n.name == RECORDER and not record))]
+                     or (n.name == RECORDER and not record)
+                     or (n.on_request and not (n.name == names.LIVE and args.live)))]
     if not record:
         overrides[names.SUPERVISOR]['wait_for_recorder'] = False
     print(f'mission {mission.name}: {len(tasks)} tasks at {1.0 / tasks[0].dt:g} Hz, '
@@ -565,7 +582,8 @@ def run(args):
         try:
             from auv_reconfig.app import report
 
-            report.main([str(bags[0]), '--output', str(run_dir)])
+            report.main([str(bags[0]), '--output', str(run_dir),
+                         *(['--no-animation'] if args.no_animation else [])])
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
             print(f'bring-up: report failed: {exc}', file=sys.stderr)
     return status

@@ -31,9 +31,12 @@ class NodeSpec:
     respawn: bool = False
     ready_marker: str = None  # a log line showing it is ready (the next waits for it)
     sim_time: bool = True
+    on_request: bool = False  # started only when asked (the live view: --live, live:=true)
 
 
 SUITE = (
+    NodeSpec(names.LIVE, essential=False, respawn=True, ready_marker='serving ws://',
+             sim_time=False, on_request=True),
     NodeSpec(names.RECORDER, essential=False, respawn=True, ready_marker='recording ',
              sim_time=False),
     NodeSpec(names.OPTIMIZER, essential=False, respawn=True, ready_marker='serving '),
@@ -42,6 +45,7 @@ SUITE = (
     NodeSpec(names.ALLOCATOR),
     NodeSpec(names.SUPERVISOR),
 )
+LIVE_HOST, LIVE_PORT = '127.0.0.1', 8765  # the live view: ws://localhost:8765, this machine only
 RESPAWN_DELAYS = (1.0, 2.0, 4.0, 8.0, 15.0, 30.0)  # s before the 1st, 2nd, ... restart
 
 DDS_PROFILE = ('config', 'fastdds.xml')  # under share/<package>: the suite's Fast DDS defaults
@@ -70,7 +74,7 @@ def spec(name):
 
 def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, output_dir,
               record=True, task_count=0, base=None, current=(0.0, 0.0, 0.0), perturbation=None,
-              faults=(), lookahead=True, plan_file=''):
+              faults=(), lookahead=True, plan_file='', live_port=LIVE_PORT):
     """{node name: {parameter: value}} of one run of the suite.
 
     ``mission_file`` and ``vehicle_file`` are absolute paths, ``output_dir`` the
@@ -80,7 +84,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     ``perturbation`` simulator parameters of the truth plant (``truth_*``,
     ``perturbation_seed``, ``sensor_noise`` ...), ``faults`` specs for the
     supervisor's ``faults`` parameter, ``plan_file`` the mission plan ('' the
-    mission's own).
+    mission's own), ``live_port`` the live view's port (its server binds 127.0.0.1).
     """
     out = Path(output_dir)
     dt = 1.0 / float(control_rate_hz)
@@ -89,6 +93,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     table = {
         names.RECORDER: {'output': str(out / 'bag'), 'mission_file': mission_file,
                          'vehicle_file': vehicle_file},
+        names.LIVE: {'host': LIVE_HOST, 'port': int(live_port)},
         names.OPTIMIZER: {'vehicle_file': vehicle_file},
         names.SIMULATOR: {'vehicle_file': vehicle_file, 'mission_file': mission_file, 'dt': dt,
                           'real_time_factor': rtf, 'current': [float(v) for v in current],

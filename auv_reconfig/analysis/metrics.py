@@ -187,6 +187,8 @@ class Report:
     notes: list = field(default_factory=list)
     plots: list = field(default_factory=list)
     faults: list = field(default_factory=list)  # injected / detected / cleared, in order
+    animation: str = None  # path of the mission's animation, when written
+    animation_s: float = 0.0  # wall s it took
 
 
 def compute(run):

@@ -2,13 +2,16 @@
 
 Reads any rosbag2 MCAP bag carrying the suite's topics (``analysis.rundata``),
 prints the per-task table of ``analysis.metrics`` and writes ``report.md``,
-``metrics.json`` and the PNGs of ``analysis.plots``. Unusable input (not a bag,
-no suite topic, bad vehicle file) is one line and exit status 2.
+``metrics.json``, the PNGs of ``analysis.plots`` and the animation of
+``analysis.animation`` (``animation.gif`` and one frame of it, ``scene.png``).
+Unusable input (not a bag, no suite topic, bad vehicle file) is one line and exit
+status 2.
 """
 
 import json
 import math
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -72,6 +75,9 @@ def format_report(report):
         parts += ['## Notes\n'] + [f'- {n}' for n in dict.fromkeys(report.notes)] + ['']
     if report.plots:
         parts += ['## Plots\n'] + [f'![{Path(p).stem}]({Path(p).name})' for p in report.plots]
+    animation = report.animation
+    if animation:
+        parts += ['', '## Animation\n', f'![the mission]({Path(animation).name})']
     return '\n'.join(parts) + '\n'
 
 
@@ -85,11 +91,13 @@ def _json_safe(value):
     return value
 
 
-def write_report(bag, out, vehicle_file=None, mission_file=None, plots=True, namespace=None):
+def write_report(bag, out, vehicle_file=None, mission_file=None, plots=True, namespace=None,
+                 animation=True):
     """Compute the report of ``bag`` and write report.md, metrics.json and PNGs into ``out``.
 
     This is the call for a launcher (``make mission``) once the recorder has stopped.
-    Returns the :class:`Report`. Raises BagError / ReportError for unusable input.
+    ``animation``: write the animation too (only with ``plots``). Returns the
+    :class:`Report`. Raises BagError / ReportError for unusable input.
     """
     run = load_run(bag, vehicle_file, mission_file, namespace)
     report = compute(run)
@@ -101,12 +109,23 @@ def write_report(bag, out, vehicle_file=None, mission_file=None, plots=True, nam
             from None
     if plots:
         report.plots = plot_all(run, report, task_segments_quiet(run), out)
+    if plots and animation:
+        from auv_reconfig.analysis.animation import render
+
+        t0 = time.monotonic()
+        try:
+            report.animation = str(render(run, out / 'animation', still=out / 'scene.png'))
+            report.plots.append(str(out / 'scene.png'))
+            report.animation_s = time.monotonic() - t0
+        except ValueError as exc:
+            report.notes.append(f'no animation: {exc}')
     (out / 'report.md').write_text(format_report(report), encoding='utf-8')
     payload = _json_safe({'bag': report.bag, 'tasks': [asdict(t) for t in report.tasks],
                           'reconfigurations': report.reconfigurations,
                           'faults': report.faults,
                           'notes': list(dict.fromkeys(report.notes)),
-                          'plots': report.plots})
+                          'plots': report.plots,
+                          'animation': report.animation})
     (out / 'metrics.json').write_text(json.dumps(payload, indent=2), encoding='utf-8')
     return report
 
@@ -130,6 +149,8 @@ def main(argv=None):
     parser.add_argument('--mission', help='mission YAML (default: the one stored in the bag)')
     parser.add_argument('--namespace', help="the vehicle's namespace when the bag holds several")
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
+    parser.add_argument('--no-animation', action='store_true',
+                        help='no animation.gif and scene.png (the plots only)')
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     except UsageError as exc:
@@ -138,14 +159,18 @@ def main(argv=None):
     out = Path(args.out) if args.out else default_out(args.bag)
     try:
         report = write_report(args.bag, out, args.vehicle, args.mission,
-                              plots=not args.no_plots, namespace=args.namespace)
+                              plots=not args.no_plots, namespace=args.namespace,
+                              animation=not args.no_animation)
     except (BagError, ReportError) as exc:
         print(f'auv-reconfig report: {exc}', file=sys.stderr)
         return 2
     print(format_table(report))
     for n in dict.fromkeys(report.notes):
         print(f'note: {n}')
-    print(f'report written to {out}/report.md ({len(report.plots)} plots)')
+    animation = report.animation
+    print(f'report written to {out}/report.md ({len(report.plots)} plots'
+          + (f', animation {Path(animation).name} in {report.animation_s:.1f} s)' if animation
+             else ')'))
     return 0
 
 

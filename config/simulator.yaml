@@ -26,4 +26,4 @@
     recorder_wait: 60.0                         # wall s
     stats_file: ""
     stats_period: 10.0                          # wall s
-    visualization_rate_hz: 4.0                  # wall Hz of the vehicle markers (and /tf); 0: none
+    visualization_rate_hz: 4.0                  # wall Hz of the vehicle markers (and /tf); 0: none; live

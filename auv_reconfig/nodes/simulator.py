@@ -120,7 +120,7 @@ PARAMS = [
     Param('stats_file', '', 'JSON file for loop statistics (empty: none)'),
     Param('stats_period', 10.0, 'wall s between loop statistics log lines', lo=0.1),
     Param('visualization_rate_hz', 4.0, 'wall Hz of the vehicle markers on visualization '
-          '(and /tf where tf2_msgs is importable); 0: none', lo=0.0, hi=50.0, read_only=True),
+          '(and /tf where tf2_msgs is importable); 0: none', lo=0.0, hi=50.0),
 ]
 
 
@@ -257,6 +257,8 @@ class SimulatorNode(SuiteNode):
             self._anchor = None
         if 'command_timeout' in new:
             self.timeout = float(new['command_timeout'])
+        if 'visualization_rate_hz' in new:
+            self._set_visualization_rate(float(new['visualization_rate_hz']))
 
     # -- loop --------------------------------------------------------------------
     def _stamp(self):
@@ -429,8 +431,17 @@ class SimulatorNode(SuiteNode):
             self.pub_tf = self.create_publisher(TFMessage, names.TF, LOOP_QOS)
         else:
             self.get_logger().info(markers.tf_note())
+        self._vis_clock, self._vis_timer = clock, None
+        self._set_visualization_rate(rate_hz)
+
+    def _set_visualization_rate(self, rate_hz):
+        if self._vis_timer is not None:
+            self._vis_timer.cancel()
+            self.destroy_timer(self._vis_timer)
+            self._vis_timer = None
         if rate_hz > 0.0:
-            self.create_timer(1.0 / rate_hz, self._on_visualization, clock=clock)
+            self._vis_timer = self.create_timer(1.0 / rate_hz, self._on_visualization,
+                                                clock=self._vis_clock)
 
     def _on_visualization(self):
         stamp = self._stamp()

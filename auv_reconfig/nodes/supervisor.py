@@ -175,7 +175,7 @@ PARAMS = [
     Param('allocator_node', names.ALLOCATOR, 'node name of the allocator whose /diagnostics '
           'report the thrusters\' health', read_only=True, check=_node_name),
     Param('visualization_rate_hz', 4.0, 'wall Hz of the mission markers on visualization; '
-          '0: none', lo=0.0, hi=50.0, read_only=True),
+          '0: none', lo=0.0, hi=50.0),
 ]
 _POLICY = {'settle_time', 'start_tolerance', 'settle_timeout', 'settle_speed', 'settle_rate',
            'transfer_accel', 'lookahead_tolerance', 'lookahead_margin', 'max_deadline',
@@ -312,6 +312,8 @@ class SupervisorNode(SuiteNode):
                 setattr(self.policy.s, key, float(new[key]))
         if 'angle_tolerance_deg' in new:
             self.policy.s.angle_tolerance = math.radians(new['angle_tolerance_deg'])
+        if 'visualization_rate_hz' in new:
+            self._set_visualization_rate(float(new['visualization_rate_hz']))
 
     # -- start gates -------------------------------------------------------------------
     def _gates_open(self):
@@ -774,9 +776,18 @@ class SupervisorNode(SuiteNode):
         self._drawn = (None, None)  # (step, task index) last drawn
         self._structure = []  # Marker messages of the mission's structure
         self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
+        self._vis_timer = None
+        self._set_visualization_rate(rate_hz)
+
+    def _set_visualization_rate(self, rate_hz):
+        if self._vis_timer is not None:
+            self._vis_timer.cancel()
+            self.destroy_timer(self._vis_timer)
+            self._vis_timer = None
         if rate_hz > 0.0:
-            self.create_timer(1.0 / rate_hz, self._on_visualization,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._vis_timer = self.create_timer(
+                1.0 / rate_hz, self._on_visualization,
+                clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_visualization(self):
         if self._gate is not None or self._eta is None or not self._sent:

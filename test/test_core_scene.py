@@ -150,3 +150,19 @@ def test_the_trail_keeps_its_spacing_and_its_bound():
     assert trail.points.shape == (0, 3)
     with pytest.raises(ValueError, match='^spacing: must be > 0 m, got 0'):
         Trail(spacing=0)
+
+
+def test_the_trail_counts_what_drops_points():
+    # A viewer's copy grown point by point stays the trail until a generation passes.
+    trail = Trail(spacing=0.1, limit=8)
+    copy, generation = [], trail.generation
+    for x in np.arange(0.0, 3.0, 0.05):
+        if trail.add([x, 0.0, 0.0]):
+            if trail.generation == generation:
+                copy.append(x)
+            else:
+                copy, generation = list(trail.points[:, 0]), trail.generation
+        assert trail.points[:, 0] == pytest.approx(copy)
+    assert generation >= 2  # it decimated, and each time said so
+    trail.clear()
+    assert trail.generation == generation + 1

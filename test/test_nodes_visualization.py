@@ -4,18 +4,23 @@ The simulator alone (no loop: it offers its first step and holds it) publishes o
 ``visualization`` a MarkerArray in ``world_ned`` with the hull at the vehicle's
 pose and one thrust arrow per thruster from the thruster's position; setting
 ``visualization_rate_hz`` to 0 stops them and a rate brings them back; a rate out
-of range is refused with a reason.
+of range is refused with a reason. The flown path, grown point by point, goes out
+in every ``PATH_EVERY``-th array and is the simulator's trail each time, across
+its decimations.
 """
 
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
 
-from auv_reconfig.nodes.simulator import SimulatorNode
+from auv_reconfig.core.scene import Trail
+from auv_reconfig.nodes.simulator import PATH_EVERY, SimulatorNode
 from auv_reconfig.ros import names
 from auv_reconfig.ros.qos import VISUAL_QOS
 
@@ -73,3 +78,33 @@ def test_markers_at_the_rate_set_live(context):
         sim.close()
         sim.destroy_node()
         listener.destroy_node()
+
+
+def test_the_path_grows_point_by_point_in_every_few_arrays(context):
+    sim = SimulatorNode(context=context, namespace='auv', parameter_overrides=[
+        Parameter('visualization_rate_hz', value=0.0)])
+    sent = []  # (the array as it went out, the trail's points then)
+    sim.pub_markers.publish = lambda a: sent.append(
+        (deserialize_message(serialize_message(a), MarkerArray), sim._trail.points.copy()))
+    try:
+        sim._offering = True
+        sim._trail = Trail(spacing=0.1, limit=8)
+        x0 = sim.plant.x[0]
+        for k in range(1, 61):
+            sim.plant.k = k
+            sim.plant.x[0] = x0 + 0.06 * k  # a point every other tick or so
+            sim._on_visualization()
+        sim._on_visualization()  # the same step again: nothing new, nothing sent
+        assert len(sent) == 60
+        with_path = [i for i, (a, _) in enumerate(sent) if any(m.ns == 'path' for m in a.markers)]
+        assert with_path == list(range(0, 60, PATH_EVERY))
+        assert sim._trail.generation >= 2  # it decimated on the way
+        for i in with_path:
+            array, points = sent[i]
+            (path,) = [m for m in array.markers if m.ns == 'path']
+            got = np.array([[q.x, q.y, q.z] for q in path.points]).reshape(-1, 3)
+            assert got == pytest.approx(points)
+            assert path.header.stamp == array.markers[0].header.stamp
+    finally:
+        sim.close()
+        sim.destroy_node()

@@ -251,6 +251,7 @@ class Trail:
             raise ValueError(f"limit: must be >= 4 points, got {limit}")
         self.spacing = float(spacing)
         self.limit = int(limit)
+        self.generation = 0  # counts the decimations (and clears): points were dropped
         self._points = []
 
     def add(self, p):
@@ -262,11 +263,13 @@ class Trail:
         if len(self._points) > self.limit:
             self._points = self._points[::2] + ([p] if len(self._points) % 2 == 0 else [])
             self.spacing *= 2.0
+            self.generation += 1
         return True
 
     def clear(self):
         """Forget the path (after a reset)."""
         self._points = []
+        self.generation += 1
 
     @property
     def points(self):

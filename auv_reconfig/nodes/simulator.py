@@ -32,7 +32,8 @@ thruster angles, thrusts and health. On a wall-clock timer of
 ``visualization_rate_hz`` (not per control step) it publishes on
 ``visualization`` (visualization_msgs/MarkerArray, ``world_ned``) the hull, each
 thruster coloured by health with its thrust arrow, and the flown path
-(``core.scene``), and ``/tf`` where tf2_msgs is importable.
+(``core.scene``; the path, which changes slowly, in every ``PATH_EVERY``-th array
+only, its message grown point by point), and ``/tf`` where tf2_msgs is importable.
 """
 
 import json
@@ -72,6 +73,7 @@ def _rtf_check(value):
     return None
 
 
+PATH_EVERY = 4  # the flown path goes out with every 4th marker array (1 Hz at 4 Hz)
 CATCH_UP = 10.0  # wall s: a loop that fell behind by less catches up (the RTF is an average)
 TRUTH_FACTORS = ('truth_added_mass', 'truth_linear_damping', 'truth_quadratic_damping')
 
@@ -423,6 +425,8 @@ class SimulatorNode(SuiteNode):
         """Publishers of the markers (and /tf) and their wall-clock timer (none at 0 Hz)."""
         self._trail = Trail()
         self._drawn_at = None  # the step last drawn
+        self._path = None  # (trail generation, Marker message of the path)
+        self._ticks = 0
         self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
         self.pub_tf = None
         if markers.TF_AVAILABLE:
@@ -449,11 +453,19 @@ class SimulatorNode(SuiteNode):
             return  # nothing offered yet (the recorder would miss it), or nothing new
         self._drawn_at = stamp
         eta = self.plant.eta
-        self._trail.add(eta[:3])
+        added = self._trail.add(eta[:3])
         shapes = vehicle_shapes(self.vehicle, eta, self.plant.azimuth, self.plant.elevation,
                                 self.plant.thrust, self.plant.health)
-        shapes.append(self._trail.shape())
-        self.pub_markers.publish(markers.marker_array(shapes, stamp))
+        array = markers.marker_array(shapes, stamp)
+        if self._path is None or self._path[0] != self._trail.generation:
+            self._path = (self._trail.generation, markers.marker(self._trail.shape(), stamp))
+        elif added:
+            markers.append_point(self._path[1], eta[:3])
+        if self._ticks % PATH_EVERY == 0:
+            self._path[1].header.stamp = array.markers[0].header.stamp
+            array.markers.append(self._path[1])
+        self._ticks += 1
+        self.pub_markers.publish(array)
         if self.pub_tf is not None:
             self.pub_tf.publish(markers.tf_message(
                 stamp, eta, body_quaternion(eta),

@@ -48,6 +48,11 @@ def marker(shape, stamp_ns):
     return m
 
 
+def append_point(m, p):
+    """Append point ``p`` (3,) to marker ``m``'s points (a growing line strip)."""
+    m.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
+
+
 def marker_array(shapes, stamp_ns):
     """A ``MarkerArray`` of ``shapes`` (``core.scene.Shape``), stamped ``stamp_ns`` ns."""
     return MarkerArray(markers=[marker(s, stamp_ns) for s in shapes])

@@ -109,7 +109,7 @@ def flown(tmp_path_factory):
             seen['kernel'] = _kernel_listeners(port)
             seen['peers'] = _tcp_peers(port)
         got = session.messages
-        return len(got.get(ODOM, ())) >= 50 and len(got.get(MARKERS, ())) >= 12
+        return len(got.get(ODOM, ())) >= 50 and len(got.get(MARKERS, ())) >= 24
 
     try:
         session = None
@@ -190,8 +190,12 @@ def test_the_bag_holds_markers_whose_arrows_point_along_the_angles(flown):
     state = {ns(m): m for m in decoded[f'{NS}/{names.THRUSTER_STATE}']}
     setpoints = sorted(decoded[f'{NS}/{names.THRUSTER_SETPOINT}'], key=ns)
     vehicle_arrays = [a for a in decoded[MARKERS] if 'thrust' in _namespaces(a)]
-    mission_arrays = [a for a in decoded[MARKERS] if 'task_reference' in _namespaces(a)]
-    assert len(vehicle_arrays) >= 20 and len(mission_arrays) >= 20
+    mission_arrays = [a for a in decoded[MARKERS] if 'tracking_point' in _namespaces(a)]
+    assert len(vehicle_arrays) >= 40 and len(mission_arrays) >= 40
+    # The slowly changing parts in every 4th array: the path, the mission's structure.
+    assert 4 <= sum('path' in _namespaces(a) for a in vehicle_arrays) <= len(vehicle_arrays) / 2
+    assert 4 <= sum('task_reference' in _namespaces(a) for a in mission_arrays) <= \
+        len(mission_arrays) / 2 + 3  # and at each of the 3 task changes
     checked = along_setpoint = 0
     for array in vehicle_arrays:
         stamp = ns(array.markers[0])

@@ -37,7 +37,8 @@ its events and carries out the actions it returns:
   ``visualization`` the mission's structure (the turbine, every task's reference
   path and waypoints, the flying one darker), the tracking point of the
   configuration on the vehicle, its reference and the error between them, and
-  the task's name and time (``core.scene``).
+  the task's name and time (``core.scene``); the structure, which changes only
+  with the task, in every ``STRUCTURE_EVERY``-th array and at each task change.
 """
 
 import json
@@ -95,6 +96,7 @@ from auv_reconfig_interfaces.msg import (
 from auv_reconfig_interfaces.srv import InjectFault, Reconfigure
 
 CLASH_CHECK_AFTER = 1.0  # wall s of discovery before looking for another supervisor
+STRUCTURE_EVERY = 4  # the mission's structure goes out with every 4th marker array
 GONE_AFTER = 2.0  # wall s without the optimizer's service before its request is lost
 
 
@@ -775,6 +777,7 @@ class SupervisorNode(SuiteNode):
         self._eta = None
         self._drawn = (None, None)  # (step, task index) last drawn
         self._structure = []  # Marker messages of the mission's structure
+        self._ticks = 0
         self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
         self._vis_timer = None
         self._set_visualization_rate(rate_hz)
@@ -795,12 +798,17 @@ class SupervisorNode(SuiteNode):
         stamp, index = self._last_stamp, self.policy.index
         if (stamp, index) == self._drawn:
             return
+        structure = []
         if index != self._drawn[1] or not self._structure:
             self._structure = [markers.marker(s, stamp) for s in mission_shapes(
                 self.policy.tasks, self.mission.turbine, index if index >= 0 else None)]
+            self._ticks = 0
+        if self._ticks % STRUCTURE_EVERY == 0:
+            structure = self._structure
+            for m in structure:
+                m.header.stamp = cv.ns_to_time(stamp)
+        self._ticks += 1
         self._drawn = (stamp, index)
-        for m in self._structure:
-            m.header.stamp = cv.ns_to_time(stamp)
         ref = cv.reference_from_msg(self._sent[-1])[0]
         shapes = tracking_shapes(self._eta, self.policy.config.tracking_point, ref)
         task = self.policy.task
@@ -808,7 +816,7 @@ class SupervisorNode(SuiteNode):
                  f'{self.policy.task_time(self._now):.1f} s' if task else self.policy.state)
         shapes.append(Shape('status', 0, 'text', tuple(self._eta[:3] - [0.0, 0.0, 0.8]),
                             scale=(0.0, 0.0, 0.25), color=TEXT_COLOR, text=label))
-        self.pub_markers.publish(MarkerArray(markers=self._structure + [
+        self.pub_markers.publish(MarkerArray(markers=structure + [
             markers.marker(s, stamp) for s in shapes]))
 
     # -- output --------------------------------------------------------------------

@@ -10,18 +10,20 @@ the loop's processes (simulator, controller, allocator, supervisor, recorder)
 used from the control loop's first step (the simulator's "control loop closed"
 log line) to the last sample before the supervisor exited, divided by the steps
 flown in between (``loop_stats.json``). It also times the markers' own work in
-this process (building and serialising one simulator and one supervisor array),
-which gives the per-step cost from the rate the loop ran at.
+this process (building and serialising a tick's arrays as the nodes send them:
+the vehicle every tick, its path every ``PATH_EVERY``-th; the tracking shapes every
+tick, the mission's structure every ``STRUCTURE_EVERY``-th), which gives the
+per-step cost from the rate the loop ran at.
 
 Prints per run, the medians and the on/off ratio, and a ``BENCH`` line.
 
 ``--interleave SECONDS`` instead flies the whole shipped mission once
 (``config/missions/tidal_turbine.yaml``, recorded, no optimizer, its report and
-animation at the end) and switches the markers on and off every SECONDS of wall
-time (the nodes' ``visualization_rate_hz``, set live): segments on and off
-alternate within one run, so a load that drifts over minutes weighs on both
-alike. A segment's steps come from the supervisor's ``mission_status`` stamps
-(its rate raised to 20 Hz of sim time for the run).
+animation at the end; ``--keep DIR`` keeps its run folder) and switches the
+markers on and off every SECONDS of wall time (the nodes' ``visualization_rate_hz``,
+set live): segments on and off alternate within one run, so a load that drifts
+over minutes weighs on both alike. A segment's steps come from the supervisor's
+``mission_status`` stamps (its rate raised to 20 Hz of sim time for the run).
 """
 
 import argparse
@@ -194,47 +196,56 @@ def interleave(segment, rate, out):
     return segments, stdout, (load0, os.getloadavg()[0])
 
 
-def marker_work(repeat=200):
-    """(simulator, supervisor) ms of building and serialising one marker array, here."""
+def marker_work(repeat=100):
+    """(simulator, supervisor) ms of CPU per marker tick, building and serialising, here.
+
+    As the nodes do it: the simulator's vehicle every tick and its path (here the
+    longest it keeps, 2,000 points) every ``PATH_EVERY``-th; the supervisor's
+    tracking shapes every tick and the shipped mission's structure every
+    ``STRUCTURE_EVERY``-th.
+    """
     import numpy as np
     from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import MarkerArray
 
     from auv_reconfig.core.faults import ThrusterHealth
     from auv_reconfig.core.mission import load_mission
     from auv_reconfig.core.scene import Trail, mission_shapes, tracking_shapes, vehicle_shapes
+    from auv_reconfig.nodes.simulator import PATH_EVERY
+    from auv_reconfig.nodes.supervisor import STRUCTURE_EVERY
     from auv_reconfig.ros import markers
 
-    mission = load_mission(MISSION)
+    mission = load_mission(REPO / 'config' / 'missions' / 'tidal_turbine.yaml')
     v = mission.vehicle
-    trail = Trail()
-    for x in np.linspace(40, 50, 400):
+    trail = Trail(limit=2000)
+    for x in np.linspace(0, 99.9, 1999):
         trail.add([x, 0.0, 11.0])
+    path = markers.marker(trail.shape(), 0)
     eta = np.array([44.0, 0.0, 12.0, 0.01, 0.02, 0.3])
     az, el, thrust = np.zeros(4), np.radians([0, 0, 90, 90]), np.array([5.0, 6.0, -2.0, 1.0])
     health = ThrusterHealth.healthy(4)
     structure = [markers.marker(s, 0) for s in mission_shapes(mission.tasks, mission.turbine,
                                                                1)]
 
-    def sim():
-        shapes = vehicle_shapes(v, eta, az, el, thrust, health)
-        shapes.append(trail.shape())
-        serialize_message(markers.marker_array(shapes, 10**9))
-
-    def sup():
-        shapes = tracking_shapes(eta, [0.1, 0.0, 0.0], [44.0, 0.1, 12.0])
-        from visualization_msgs.msg import MarkerArray
-
-        serialize_message(MarkerArray(markers=structure + [markers.marker(s, 10**9)
-                                                           for s in shapes]))
-
-    out = []
-    for f in (sim, sup):
+    def timed(f):
         f()
         t0 = time.process_time()
         for _ in range(repeat):
             f()
-        out.append(1e3 * (time.process_time() - t0) / repeat)
-    return tuple(out)
+        return 1e3 * (time.process_time() - t0) / repeat
+
+    vehicle = timed(lambda: serialize_message(markers.marker_array(
+        vehicle_shapes(v, eta, az, el, thrust, health), 10**9)))
+    with_path = timed(lambda: serialize_message(MarkerArray(markers=markers.marker_array(
+        vehicle_shapes(v, eta, az, el, thrust, health), 10**9).markers + [path])))
+    tracking = timed(lambda: serialize_message(MarkerArray(markers=[
+        markers.marker(s, 10**9) for s in tracking_shapes(eta, [0.1, 0.0, 0.0],
+                                                           [44.0, 0.1, 12.0])])))
+    with_structure = timed(lambda: serialize_message(MarkerArray(markers=structure + [
+        markers.marker(s, 10**9) for s in tracking_shapes(eta, [0.1, 0.0, 0.0],
+                                                           [44.0, 0.1, 12.0])])))
+    return (vehicle + (with_path - vehicle) / PATH_EVERY,
+            tracking + (with_structure - tracking) / STRUCTURE_EVERY)
 
 
 def main(argv=None):
@@ -244,6 +255,8 @@ def main(argv=None):
     ap.add_argument('--rate', type=float, default=4.0, help='marker rate of the "on" runs, Hz')
     ap.add_argument('--interleave', type=float, default=None, metavar='SECONDS',
                     help='one whole mission, the markers switched every SECONDS of wall time')
+    ap.add_argument('--keep', default=None, metavar='DIR',
+                    help='with --interleave: the run folder goes to DIR (kept)')
     args = ap.parse_args(argv)
     sim_ms, sup_ms = marker_work()
     print(f'marker work in this process: simulator array {sim_ms:.3f} ms, supervisor array '
@@ -280,7 +293,8 @@ def main(argv=None):
 def report_interleaved(args, work_ms):
     """Fly the interleaved run and print its figures."""
     with tempfile.TemporaryDirectory() as tmp:
-        segments, stdout, load = interleave(args.interleave, args.rate, Path(tmp))
+        segments, stdout, load = interleave(args.interleave, args.rate,
+                                            Path(args.keep or tmp))
     segments = [s for s in segments if s['sim'] > 0]
     rows = {}
     for state in (True, False):

@@ -46,6 +46,8 @@ def test_what_the_tests_do_not_run_says_why():
         'colcon build --paths src/auv_reconfig src/auv_reconfig/auv_reconfig_interfaces',
         'source install/setup.bash', 'ros2 launch auv_reconfig mission.launch.py',
         'auv-reconfig results', 'auv-reconfig faults', 'make study',
+        'ros2 run auv_reconfig simulator --help', 'auv-reconfig mission --tasks 1 --live',
+        'ros2 launch auv_reconfig mission.launch.py live:=true',
     } | {c for c in readme.commands(manual=True) if c.startswith('pip install numpy==')}
 
 

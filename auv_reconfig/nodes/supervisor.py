@@ -811,8 +811,9 @@ class SupervisorNode(SuiteNode):
                 m.header.stamp = cv.ns_to_time(stamp)
         self._ticks += 1
         self._drawn = (stamp, index)
-        ref = cv.reference_from_msg(self._sent[-1])[0]
-        shapes = tracking_shapes(self._eta, self.policy.config.tracking_point, ref)
+        ref, _, _, r_p = cv.reference_from_msg(self._sent[-1])  # the point it names
+        shapes = tracking_shapes(self._eta, self.policy.config.tracking_point if r_p is None
+                                 else r_p, ref)
         task = self.policy.task
         label = (f'{task.name} ({index + 1}/{len(self.policy.tasks)}) {self.policy.state} '
                  f'{self.policy.task_time(self._now):.1f} s' if task else self.policy.state)

@@ -41,6 +41,7 @@ setup(
         share('config', 'config/*.xml'),
         share('config/vehicles', 'config/vehicles/*.yaml'),
         share('config/missions', 'config/missions/*.yaml'),
+        share('config/plans', 'config/plans/*.yaml'),  # the missions' plan.file: ../plans/
         share('config/foxglove', 'config/foxglove/*.json'),
         share('config/studies', 'config/studies/*.yaml'),
         share('launch', 'launch/*.py'),

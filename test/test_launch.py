@@ -201,6 +201,19 @@ def test_nodes_get_the_suite_dds_profile_unless_the_shell_names_one(launch_file,
     assert suite.dds_environment(installed, {}), 'make setup did not install config/fastdds.xml'
 
 
+def test_the_installed_missions_find_their_plans():
+    """A mission from the install's share folder names its plan there (``../plans/``)."""
+    from auv_reconfig.core.mission import load_mission
+    from auv_reconfig.core.plan import default_plan_path
+
+    installed = Path(bringup.install_prefix()) / 'share' / suite.PACKAGE / 'config'
+    missions = sorted((installed / 'missions').glob('*.yaml'))
+    assert len(missions) == len(list((REPO / 'config' / 'missions').glob('*.yaml')))
+    for path in missions:
+        plan = default_plan_path(load_mission(path))
+        assert plan.is_file(), f'make setup did not install {plan}'
+
+
 def test_a_claim_cannot_be_taken_twice(tmp_path, monkeypatch):
     """Two starts at the same moment: the second is refused, whatever DDS saw yet."""
     monkeypatch.setattr(suite, 'claim_dir', lambda: tmp_path / 'claims')

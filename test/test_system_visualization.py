@@ -145,8 +145,10 @@ def test_the_live_view_serves_odometry_and_markers_on_loopback(flown):
     assert {(m.header.frame_id, m.child_frame_id) for m in msgs} == {('world_ned',
                                                                         'base_link_frd')}
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
-    # In step order; a step offered again before the loop closed comes twice (simulator).
-    assert stamps == sorted(stamps) and len(set(stamps)) >= len(stamps) - 5
+    # In step order, each once but the first: the simulator offers it again until the loop
+    # closes, as often as the start takes (7 times on a loaded machine).
+    again = stamps.count(stamps[0])
+    assert stamps == sorted(stamps) and len(set(stamps[again:])) == len(stamps) - again
     markers = decoder(session.channels[MARKERS])
     arrays = [markers(p) for _, p in session.messages[MARKERS]]
     spaces = set().union(*(_namespaces(a) for a in arrays))

@@ -26,6 +26,14 @@ task (the true one adds ``current_error``); ``~/reset`` (std_srvs/Trigger) puts
 the vehicle back at its initial state at t = 0; ``~/inject_fault``
 (auv_reconfig_interfaces/InjectFault) makes a thruster dead, weak or stuck, or
 clears it, and each change is published on ``faults`` (source "injected").
+
+What a viewer draws of the vehicle is this node's: it owns the state, the
+thruster angles, thrusts and health. On a wall-clock timer of
+``visualization_rate_hz`` (not per control step) it publishes on
+``visualization`` (visualization_msgs/MarkerArray, ``world_ned``) the hull, each
+thruster coloured by health with its thrust arrow, and the flown path
+(``core.scene``; the path, which changes slowly, in every ``PATH_EVERY``-th array
+only, its message grown point by point), and ``/tf`` where tf2_msgs is importable.
 """
 
 import json
@@ -39,6 +47,7 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import parse_fault
@@ -46,13 +55,14 @@ from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import Plant
 from auv_reconfig.core.policy import FINAL_STATES
 from auv_reconfig.core.rollout import initial_state
+from auv_reconfig.core.scene import Trail, body_quaternion, thruster_frames, vehicle_shapes
 from auv_reconfig.core.uncertainty import Perturbation, drawn_truth
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
+from auv_reconfig.ros import markers, names
 from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import Param, declare, resolve_path
-from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
+from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS, VISUAL_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus, RecorderStatus
 from auv_reconfig_interfaces.srv import InjectFault
@@ -64,6 +74,7 @@ def _rtf_check(value):
     return None
 
 
+PATH_EVERY = 4  # the flown path goes out with every 4th marker array (1 Hz at 4 Hz)
 CATCH_UP = 10.0  # wall s: a loop that fell behind by less catches up (the RTF is an average)
 TRUTH_FACTORS = ('truth_added_mass', 'truth_linear_damping', 'truth_quadratic_damping')
 
@@ -111,6 +122,8 @@ PARAMS = [
           lo=0.0, hi=3600.0, read_only=True),
     Param('stats_file', '', 'JSON file for loop statistics (empty: none)'),
     Param('stats_period', 10.0, 'wall s between loop statistics log lines', lo=0.1),
+    Param('visualization_rate_hz', 4.0, 'wall Hz of the vehicle markers on visualization '
+          '(and /tf where tf2_msgs is importable); 0: none', lo=0.0, hi=50.0),
 ]
 
 
@@ -229,6 +242,7 @@ class SimulatorNode(SuiteNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.timeout / 4, 0.05), self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
+        self._start_visualization(steady, float(p['visualization_rate_hz']))
         if self._offering:
             self._publish()
         what = 'the nominal model' if truth.is_nominal else truth.describe()
@@ -246,6 +260,8 @@ class SimulatorNode(SuiteNode):
             self._anchor = None
         if 'command_timeout' in new:
             self.timeout = float(new['command_timeout'])
+        if 'visualization_rate_hz' in new:
+            self._set_visualization_rate(float(new['visualization_rate_hz']))
 
     # -- loop --------------------------------------------------------------------
     def _stamp(self):
@@ -296,7 +312,8 @@ class SimulatorNode(SuiteNode):
             return
         got = dict(zip(msg.topics, msg.matched_publishers, strict=False))
         mine = [self.resolve_topic_name(t) for t in (names.CLOCK, names.ODOM,
-                                                     names.THRUSTER_STATE)]
+                                                     names.THRUSTER_STATE,
+                                                     names.VISUALIZATION)]
         if all(got.get(t, 0) >= 1 for t in mine):
             self.get_logger().info('recorder listening: offering the first step')
             self._offering = True
@@ -362,6 +379,7 @@ class SimulatorNode(SuiteNode):
         self._loop_closed = False
         self._finished = False
         self._anchor = None
+        self._trail.clear()
         self._publish()
         response.success = True
         response.message = f'reset to eta {np.round(eta0, 3).tolist()} at t = 0'
@@ -402,6 +420,57 @@ class SimulatorNode(SuiteNode):
         response.message = msg.message
         self.get_logger().warn(f'fault {msg.source}: {msg.message}')
         return response
+
+    # -- visualization ---------------------------------------------------------------
+    def _start_visualization(self, clock, rate_hz):
+        """Publishers of the markers (and /tf) and their wall-clock timer (none at 0 Hz)."""
+        self._trail = Trail()
+        self._drawn_at = None  # the step last drawn
+        self._path = None  # (trail generation, Marker message of the path)
+        self._ticks = 0
+        self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
+        self.pub_tf = None
+        if markers.TF_AVAILABLE:
+            from tf2_msgs.msg import TFMessage
+
+            self.pub_tf = self.create_publisher(TFMessage, names.TF, LOOP_QOS)
+        else:
+            self.get_logger().info(markers.tf_note())
+        self._vis_clock, self._vis_timer = clock, None
+        self._set_visualization_rate(rate_hz)
+
+    def _set_visualization_rate(self, rate_hz):
+        if self._vis_timer is not None:
+            self._vis_timer.cancel()
+            self.destroy_timer(self._vis_timer)
+            self._vis_timer = None
+        if rate_hz > 0.0:
+            self._vis_timer = self.create_timer(1.0 / rate_hz, self._on_visualization,
+                                                clock=self._vis_clock)
+
+    def _on_visualization(self):
+        stamp = self._stamp()
+        if not self._offering or stamp == self._drawn_at:
+            return  # nothing offered yet (the recorder would miss it), or nothing new
+        self._drawn_at = stamp
+        eta = self.plant.eta
+        added = self._trail.add(eta[:3])
+        shapes = vehicle_shapes(self.vehicle, eta, self.plant.azimuth, self.plant.elevation,
+                                self.plant.thrust, self.plant.health)
+        array = markers.marker_array(shapes, stamp)
+        if self._path is None or self._path[0] != self._trail.generation:
+            self._path = (self._trail.generation, markers.marker(self._trail.shape(), stamp))
+        elif added:
+            markers.append_point(self._path[1], eta[:3])
+        if self._ticks % PATH_EVERY == 0:
+            self._path[1].header.stamp = array.markers[0].header.stamp
+            array.markers.append(self._path[1])
+        self._ticks += 1
+        self.pub_markers.publish(array)
+        if self.pub_tf is not None:
+            self.pub_tf.publish(markers.tf_message(
+                stamp, eta, body_quaternion(eta),
+                thruster_frames(self.vehicle, self.plant.azimuth, self.plant.elevation)))
 
     # -- statistics ----------------------------------------------------------------
     def _on_stats(self):

@@ -12,6 +12,8 @@ uses the depth. Setpoints and configuration-like topics are latched
 (mission status, /diagnostics, optimizer progress) keep their last 20 messages
 for late joiners: the recorder gets what was said before it matched (the
 supervisor's first "waiting for the simulator"), and so does a user's echo.
+Markers are latched with a short history: a viewer that joins late draws the
+scene at once, and a recorder that falls behind for a moment loses none.
 """
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -20,4 +22,6 @@ LOOP_QOS = QoSProfile(depth=250, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STATUS_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+VISUAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

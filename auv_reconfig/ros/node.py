@@ -10,6 +10,14 @@
   before the context goes down, so no callback runs on a dying context, then
   waits (0.5 s at most in all) until every subscriber acknowledged what this node
   published: a message sent just before exit still reaches the recorder.
+* Futures: ``when_done(future, callback)`` is the only way a node reacts to a
+  service answer. rclpy runs a future's done callbacks as executor *tasks*, and
+  under rclpy 7.1.6's EventsExecutor a task that raises kills the process with
+  SIGSEGV when the executor has exactly one node (it reads a null handle to pick
+  a logger: ros2/rclpy#1641, fixed by #1718 after 7.1.6). ``when_done`` keeps the
+  exception instead (``callback_error``) and ``ros.runner.run`` raises it from its
+  spin loop, so a bug in a callback ends the node as under any executor: its
+  traceback in the log, exit status 1.
 """
 
 import json
@@ -58,7 +66,30 @@ class SuiteNode(Node):
             '(written when it closes; empty: none)', read_only=True))
         self._suite_closed = False
         self._counting = True
+        self.callback_error = None  # the first exception a when_done callback raised
         name_undeclared(self)
+
+    def when_done(self, future, callback):
+        """Call ``callback(future)`` once ``future`` is done, never raising into the executor.
+
+        Parameters
+        ----------
+        future : rclpy.task.Future
+            E.g. what ``Client.call_async`` returned.
+        callback : callable
+            Takes the future. An exception it raises is kept in ``callback_error``
+            (the first one) for the spin loop to raise, and the callbacks after it
+            are not run (see the module docstring).
+        """
+        def guarded(done):
+            if self.callback_error is not None:
+                return
+            try:
+                callback(done)
+            except Exception as exc:  # noqa: BLE001 - raised again by the spin loop
+                self.callback_error = exc
+
+        future.add_done_callback(guarded)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""

@@ -7,7 +7,10 @@ node's own ``exit_code``, then ``close()`` (timers, subscriptions and services
 stop), ``destroy_node()`` and ``rclpy.try_shutdown()``. A ``ValueError`` from
 *building* the node (a bad parameter or file, or a start-up value for a
 parameter the node does not have) prints ``<node>: <reason>`` and exits with
-status 2; an exception inside a callback keeps its traceback.
+status 2; an exception inside a callback keeps its traceback and ends the node
+with status 1 — also one in a future's done callback (``SuiteNode.when_done``
+keeps it, the spin loop raises it), which rclpy 7.1.6's EventsExecutor would
+otherwise turn into a segmentation fault.
 
 ``entry`` wraps a node's ``main`` for its console script: once ``main`` has
 returned and the output is flushed, the process ends at once (``os._exit``),
@@ -35,8 +38,13 @@ def loop_executor():
 
     The loop's speed is set by the per-message overhead of four processes in a
     ring; the events executor (C++ event queue) costs a fraction of the
-    wait-set rebuild the SingleThreadedExecutor does per callback.
-    ``AUV_RECONFIG_EXECUTOR=single`` selects the latter.
+    wait-set rebuild the SingleThreadedExecutor does per callback
+    (``bench/bench_executor.py``: 0.43 of its CPU per control step, every loop
+    node alike). ``AUV_RECONFIG_EXECUTOR=single`` selects the latter.
+
+    rclpy 7.1.6's EventsExecutor segfaults on a *task* that raises (a future's
+    done callback): the nodes react to futures only through
+    ``SuiteNode.when_done``, which never lets one raise into it.
     """
     if os.environ.get('AUV_RECONFIG_EXECUTOR', 'events') == 'single':
         return SingleThreadedExecutor()
@@ -56,6 +64,14 @@ def install_stop_handlers():
         for sig in STOP_SIGNALS:
             signal.signal(sig, handler)
     return stop
+
+
+def _raise_callback_error(node):
+    """Raise what a ``when_done`` callback of ``node`` raised (kept out of the executor)."""
+    exc = getattr(node, 'callback_error', None)
+    if exc is not None:
+        node.callback_error = None
+        raise exc
 
 
 def run(node_factory, args=None, executor_factory=loop_executor, name='node',
@@ -86,12 +102,14 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
         while (not stop.is_set() and rclpy.ok()
                and getattr(node, 'exit_code', None) is None):
             executor.spin_once(timeout_sec=0.1)
+            _raise_callback_error(node)
         if getattr(node, 'exit_code', None) is not None:
             status = int(node.exit_code)
             if hasattr(node, 'finish'):
                 node.finish(executor)
         elif stop.is_set() and rclpy.ok() and hasattr(node, 'drain'):
             node.drain(executor)
+        _raise_callback_error(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -459,7 +459,7 @@ class SupervisorNode(SuiteNode):
         else:
             spec['event'].wall_request = sent
             spec['event'].t_request = self._now
-        future.add_done_callback(self._on_answer)
+        self.when_done(future, self._on_answer)
 
     def _deadline_for(self, sim_seconds):
         """Wall s a search may take when the answer is needed in ``sim_seconds`` of sim time."""
@@ -511,8 +511,11 @@ class SupervisorNode(SuiteNode):
             ev = req['event']
             action = self.seq.lookahead_answer(req['index'], ev, success, config, message, wall,
                                                info, t=self._now)
-            level = self.get_logger().info if ev.success or success else self.get_logger().warn
-            level(f'look-ahead for {ev.task}: {ev.message or message}')
+            # One call site per severity: rclpy raises when a site logs at a second one.
+            if ev.success or success:
+                self.get_logger().info(f'look-ahead for {ev.task}: {ev.message or message}')
+            else:
+                self.get_logger().warn(f'look-ahead for {ev.task}: {ev.message or message}')
             if action is not None and action[0] == 'reask':
                 self._ask(action[1])
             elif action is not None:  # it was already being held for
@@ -645,8 +648,10 @@ class SupervisorNode(SuiteNode):
         periods = np.asarray(self._periods[1:] or [0.0]) * 1e3
         loop = (f'control period seen by the supervisor: mean {periods.mean():.2f} ms, p99 '
                 f'{np.percentile(periods, 99):.2f} ms over {len(self._periods)} steps')
-        log = self.get_logger().info if code == 0 else self.get_logger().error
-        log(f'{message}; {loop}')
+        if code == 0:  # one call site per severity (see _deliver)
+            self.get_logger().info(f'{message}; {loop}')
+        else:
+            self.get_logger().error(f'{message}; {loop}')
         if write:
             self._write_results(code, message, periods)
         self._publish_status(f'{message}; {loop}', state=state)
@@ -748,7 +753,7 @@ class SupervisorNode(SuiteNode):
         future = client.call_async(SetParametersAtomically.Request(parameters=params))
         entry = [future, time.monotonic(), what]
         self._params.append(entry)
-        future.add_done_callback(lambda f, e=entry: self._on_params_done(f, e))
+        self.when_done(future, lambda f, e=entry: self._on_params_done(f, e))
 
     def _on_params_done(self, future, entry):
         if entry not in self._params:

@@ -141,6 +141,18 @@ def files(tmp_path_factory):
     out["empty_mcap"] = tmp / "empty.mcap"
     out["empty_mcap"].write_bytes(b"")
     out["half_bag"] = status_bag(tmp / "half_bag", cut=True)
+    out["fifo"] = tmp / "fifo.yaml"  # opening it for reading would wait for a writer
+    os.mkfifo(out["fifo"])
+    out["fifo_mcap"] = tmp / "fifo.mcap"
+    os.mkfifo(out["fifo_mcap"])
+    out["bag_meta_fifo"] = tmp / "bag_meta_fifo"
+    out["bag_meta_fifo"].mkdir()
+    os.mkfifo(out["bag_meta_fifo"] / "metadata.yaml")
+    out["big"] = tmp / "big.yaml"  # 4 MiB of comment and one byte more
+    out["big"].write_bytes(b"#" * (4 * 2**20) + b"\n")
+    out["m_vehicle_zero"] = tmp / "m_vehicle_zero.yaml"
+    out["m_vehicle_zero"].write_text(_edited(mission, f"vehicle: {RSM}", "vehicle: /dev/zero",
+                                             "mission"), encoding="utf-8")
     return out
 
 
@@ -199,8 +211,32 @@ REFUSED = [
     row([*OPT, "--vehicle", "{v_tracking_point_50}"],
         "configurations.rsm_fixed.tracking_point[0]:", "<= 10.0", "50.0",
         id="vehicle tracking point 50 m"),
-    row([*OPT, "--vehicle", "{dir}"], "{dir}: file:", "cannot be read",
+    row([*OPT, "--vehicle", "{dir}"], "{dir}: file:", "is a directory, not a regular file",
         id="vehicle is a directory"),
+    # -- files that are not regular files or are too large (read before a byte) ----------
+    row([*OPT, "--vehicle", "/dev/zero"], "/dev/zero: file:", "a character device",
+        "not a regular file", id="vehicle /dev/zero (a file that never ends)", proc=True),
+    row([*OPT, "--vehicle", "{fifo}"], "{fifo}: file:", "a FIFO", id="vehicle is a FIFO"),
+    row([*OPT, "--vehicle", "{big}"], "{big}: file:", "4,194,305 bytes", "4 MiB",
+        id="vehicle of more than 4 MiB"),
+    row([*OPT, "--mission", "{m_vehicle_zero}"], "/dev/zero: file:", "a character device",
+        id="mission whose vehicle is /dev/zero"),
+    row(["mission", "--mission", "{m_vehicle_zero}", "--no-record"], "/dev/zero: file:",
+        "a character device", id="mission whose vehicle is /dev/zero (bring-up)"),
+    row(["simulate", "--mission", "{fifo}"], "{fifo}: file:", "a FIFO",
+        id="simulate a mission that is a FIFO"),
+    row(["study", "/dev/zero"], "/dev/zero: file:", "a character device",
+        id="study /dev/zero"),
+    row(["study", "{big}"], "{big}: file:", "4 MiB", id="study of more than 4 MiB"),
+    row(["report", "/dev/zero"], "/dev/zero:", "a character device", id="report /dev/zero"),
+    row(["report", "{fifo_mcap}"], "{fifo_mcap}:", "a FIFO", id="report a FIFO .mcap"),
+    row(["report", "{bag_meta_fifo}"], "{bag_meta_fifo}/metadata.yaml:", "a FIFO",
+        id="report a bag whose metadata.yaml is a FIFO"),
+    row(["report", "{half_bag}", "--no-plots", "--out", "{tmp}/r4", "--mission", "/dev/zero"],
+        "/dev/zero: file:", "a character device", id="report --mission /dev/zero"),
+    row(["bag", "info", "/dev/zero"], "/dev/zero:", "a character device",
+        id="bag info /dev/zero"),
+    row(["bag", "repair", "{fifo_mcap}"], "{fifo_mcap}:", "a FIFO", id="bag repair a FIFO"),
     row([*OPT, "--vehicle", "{missing}"], "{missing}: file:", "cannot be read",
         id="vehicle missing"),
     # -- mission files (the issue's: a goal 1e12 m away, a 100 km transit) ---------------
@@ -242,7 +278,7 @@ REFUSED = [
     row(["optimize", "--task", "transit", "--mission", "{random}"], "{random}: file:",
         "binary file", id="mission of random bytes"),
     row(["optimize", "--task", "transit", "--mission", "{dir}"], "{dir}: file:",
-        "cannot be read", id="mission is a directory"),
+        "is a directory", id="mission is a directory"),
     # -- options of optimize and simulate ---------------------------------------------------
     row([*OPT, "--population", "2"], "--population", "[4, 10000]", "2"),
     row([*OPT, "--population", "2.5"], "--population", "integer", "'2.5'"),

@@ -22,6 +22,7 @@ default one, as a process would); DDS stays on loopback in the run's domain.
 
 import importlib
 import math
+import os
 import signal
 
 import pytest
@@ -67,6 +68,41 @@ def test_undeclared_start_up_parameter_is_one_line(node, ros_args, words, own_si
     assert err[0].startswith(f"{node}: ") and "not a parameter of node" in err[0], err[0]
     for word in words:
         assert word in err[0], err[0]
+
+
+@pytest.fixture
+def special(tmp_path):
+    """{name: path} of file parameters that are not regular files or are too large."""
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    big = tmp_path / "big.yaml"
+    big.write_bytes(b"#" * (4 * 2**20) + b"\n")
+    return {"zero": "/dev/zero", "fifo": str(fifo), "big": str(big), "dir": str(tmp_path)}
+
+
+@pytest.mark.parametrize(("node", "param", "file", "words"), [
+    ("controller", "vehicle_file", "zero", ["/dev/zero: file:", "a character device"]),
+    ("allocator", "vehicle_file", "fifo", ["{fifo}: file:", "a FIFO"]),
+    ("simulator", "vehicle_file", "big", ["{big}: file:", "4 MiB"]),
+    ("supervisor", "mission_file", "zero", ["/dev/zero: file:", "a character device"]),
+    ("supervisor", "mission_file", "dir", ["{dir}: file:", "a directory"]),
+    ("optimizer", "vehicle_file", "fifo", ["{fifo}: file:", "a FIFO"]),
+    ("recorder", "mission_file", "zero", ["mission_file: /dev/zero:", "a character device"]),
+])
+def test_file_parameter_that_is_not_a_regular_file_is_one_line(node, param, file, words,
+                                                                special, own_signals, capsys,
+                                                                tmp_path):
+    """Exit 2 at start-up, one line ``<node>: ...`` naming the file; nothing read from it."""
+    main = importlib.import_module(f"auv_reconfig.nodes.{node}").main
+    extra = ["-p", f"output:={tmp_path / 'bag'}"] if node == "recorder" else []
+    status = main([node, "--ros-args", "-r", "__ns:=/auv", "-p", f"{param}:={special[file]}",
+                   *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2, err
+    assert len(err) == 1 and err[0].startswith(f"{node}: "), err
+    for word in words:
+        assert word.format(**special) in err[0], err[0]
+    assert not (tmp_path / "bag").exists()
 
 
 @pytest.fixture
@@ -203,7 +239,9 @@ def bags(tmp_path):
     junk.write_bytes(bytes(range(256)) * 16)
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")
-    return {"random": junk, "empty": empty, "missing": tmp_path / "missing",
+    fifo = tmp_path / "fifo.mcap"
+    os.mkfifo(fifo)
+    return {"random": junk, "empty": empty, "missing": tmp_path / "missing", "fifo": fifo,
             "half": status_bag(tmp_path / "half", cut=True),
             "whole": status_bag(tmp_path / "whole", n=20)}
 
@@ -212,6 +250,8 @@ def bags(tmp_path):
     (["{random}"], ["{random}", "not an MCAP file"]),
     (["{empty}"], ["{empty}", "not an MCAP file"]),
     (["{missing}"], ["{missing}", "no such bag"]),
+    (["/dev/zero"], ["/dev/zero: is a character device, not a regular file"]),
+    (["{fifo}"], ["{fifo}: is a FIFO, not a regular file"]),
     (["{whole}", "--rate", "0"], ["--rate", "0"]),
     (["{whole}", "--rate", "fast"], ["--rate", "'fast'"]),
     (["{whole}", "--topics", "/nope"], ["no topic /nope"]),

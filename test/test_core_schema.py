@@ -164,11 +164,12 @@ def test_misspelt_field(tmp_path):
 
 
 def test_unreadable_file(tmp_path):
-    """A missing file and a directory both fail as 'file: cannot be read'."""
-    for path in (tmp_path / "absent.yaml", tmp_path):
+    """A missing file fails as 'file: cannot be read', a directory as not a regular file."""
+    for path, why in ((tmp_path / "absent.yaml", "cannot be read"),
+                      (tmp_path, "is a directory, not a regular file")):
         error = _error(load_vehicle, path)
         _check(error, path, "file", has_value=False)
-        assert "cannot be read" in str(error)
+        assert why in str(error)
 
 
 @pytest.mark.parametrize(("text", "kind"), [("- a\n- b\n", "list"), ("42\n", "int"),

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import yaml
 
+from .files import YAML_LIMIT, FileRefused, read_bytes
+
 
 class ConfigError(ValueError):
     """A configuration value is missing, of the wrong type or out of range."""
@@ -67,20 +69,34 @@ def parse_yaml(text, source=""):
         raise ConfigError(source, "file", f"is not valid YAML{at}{why}") from None
 
 
-def load_yaml(path):
-    """Read a YAML file whose top level is a mapping; errors name the file."""
+def read_text_file(path, what="YAML file", limit=YAML_LIMIT):
+    """The UTF-8 text of ``path``, read through ``files.read_bytes``; ConfigError names it.
+
+    A regular file of at most ``limit`` bytes (``files.YAML_LIMIT``), not binary,
+    valid UTF-8.
+    """
     path = Path(path)
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(path, "file", f"cannot be read ({exc.strerror or exc})") from None
+        raw = read_bytes(path, limit, what)
+    except FileRefused as exc:
+        raise ConfigError(path, "file", exc.why) from None
     if b"\x00" in raw[:8192]:
-        raise ConfigError(path, "file", "is a binary file, not YAML text")
+        raise ConfigError(path, "file", f"is a binary file, not {what.removesuffix(' file')} text")
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(path, "file", f"is not UTF-8 text (byte 0x{raw[exc.start]:02x} at "
                           f"offset {exc.start})") from None
+
+
+def load_yaml(path):
+    """Read a YAML file whose top level is a mapping; errors name the file.
+
+    Every YAML input of the project (vehicle, mission, study, configuration, plan)
+    is read here: a regular file of at most ``files.YAML_LIMIT`` bytes, UTF-8 text.
+    """
+    path = Path(path)
+    text = read_text_file(path)
     data = parse_yaml(text, path)
     if not isinstance(data, dict):
         raise ConfigError(path, "file", "top level must be a mapping", type(data).__name__, True)

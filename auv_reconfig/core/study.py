@@ -79,6 +79,7 @@ import numpy as np
 
 from .configuration import config_to_dict
 from .designs import optimize_static, score_design, test_set
+from .files import YAML_LIMIT, read_bytes
 from .mission import load_mission
 from .optimizer import Scorer, optimize
 from .schema import ConfigError, Fields, check_int, load_yaml
@@ -316,7 +317,7 @@ def _budget(f):
 
 
 def _digest(path):
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    return hashlib.sha256(read_bytes(path, YAML_LIMIT, "YAML file")).hexdigest()[:16]
 
 
 def load_study(path):

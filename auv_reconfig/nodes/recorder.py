@@ -25,11 +25,12 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from auv_reconfig.core.files import YAML_LIMIT, FileRefused, read_bytes
+from auv_reconfig.core.schema import load_yaml
 from auv_reconfig.recording import BagError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.overlap import Overlap
@@ -71,8 +72,8 @@ def default_output():
 def resolve_vehicle(mission_file):
     """The vehicle file a mission names (its ``vehicle`` key, relative to the mission)."""
     try:
-        data = yaml.safe_load(Path(mission_file).read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError):
+        data = load_yaml(mission_file)
+    except ValueError:
         return None
     if isinstance(data, dict) and isinstance(data.get('vehicle'), str):
         return str(Path(mission_file).parent / data['vehicle'])
@@ -137,9 +138,10 @@ class Recorder(SuiteNode):
         for key, path in (('mission', mission), ('vehicle', vehicle)):
             if path:
                 try:
-                    files[key] = (str(Path(path).resolve()), Path(path).read_bytes())
-                except OSError as exc:
-                    raise ValueError(f'{key}_file {path!r}: {exc.strerror}') from None
+                    files[key] = (str(Path(path).resolve()),
+                                  read_bytes(path, YAML_LIMIT, 'YAML file'))
+                except FileRefused as exc:
+                    raise ValueError(f'{key}_file: {exc}') from None
         custom = {f'{k}_file': v[0] for k, v in files.items()}
         self.bag = BagWriter(output, chunk_size=int(p('chunk_size').value),
                              flush_interval=float(p('flush_interval').value),

@@ -24,6 +24,8 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
+from auv_reconfig.core.files import BAG_LIMIT, YAML_LIMIT, FileRefused, read_bytes
+
 from .errors import BagError
 
 try:
@@ -64,18 +66,29 @@ class RawMessage:
 
 
 def find_mcap(path):
-    """The MCAP file of a bag directory or file path; BagError when there is none."""
+    """The MCAP file of a bag directory or file path; BagError when there is none.
+
+    A path that is neither a directory nor a regular file (a FIFO, ``/dev/zero``)
+    is refused, and so is a ``metadata.yaml`` that is not a regular file of at most
+    ``core.files.YAML_LIMIT`` bytes.
+    """
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such bag (neither a directory nor a file)')
-    if path.is_file():
-        return path
+    if not path.is_dir():
+        return path  # read_mcap_bytes refuses it unless it is a regular file
     meta = path / 'metadata.yaml'
-    if meta.is_file():
+    if meta.exists() or meta.is_symlink():
         try:
-            info = yaml.safe_load(meta.read_text(encoding='utf-8'))
+            text = read_bytes(meta, YAML_LIMIT, 'YAML file').decode('utf-8')
+        except FileRefused as exc:
+            raise BagError(str(exc)) from None
+        except UnicodeDecodeError:
+            raise BagError(f'{meta}: not a rosbag2 metadata file (not UTF-8 text)') from None
+        try:
+            info = yaml.safe_load(text)
             files = info['rosbag2_bagfile_information']['relative_file_paths']
-        except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
+        except (yaml.YAMLError, KeyError, TypeError) as exc:
             raise BagError(f'{meta}: not a rosbag2 metadata file ({exc})') from None
         if info['rosbag2_bagfile_information'].get('storage_identifier', 'mcap') != 'mcap':
             raise BagError(f'{meta}: storage is not mcap (only MCAP bags are read)')
@@ -89,10 +102,11 @@ def find_mcap(path):
 
 
 def _read_all(mcap_path):
+    """The whole .mcap file (a regular file of at most ``core.files.BAG_LIMIT`` bytes)."""
     try:
-        return mcap_path.read_bytes()
-    except OSError as exc:
-        raise BagError(f'{mcap_path}: cannot read ({exc.strerror})') from None
+        return read_bytes(mcap_path, BAG_LIMIT, 'bag file')
+    except FileRefused as exc:
+        raise BagError(str(exc)) from None
 
 
 class BagReader:

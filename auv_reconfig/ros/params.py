@@ -203,12 +203,16 @@ def share_dir():
 
 
 def resolve_path(value, field):
-    """An existing file: absolute, relative to the cwd, or relative to the share dir."""
+    """An existing path: absolute, relative to the cwd, or relative to the share dir.
+
+    What exists is returned as it is, a directory or a FIFO too: its reader
+    (``core.files``) refuses it with what it is.
+    """
     if not value:
         raise ValueError(f'{field}: is required (a file path), got {value!r}')
     path = Path(os.path.expanduser(value))
     for candidate in ([path] if path.is_absolute() else [Path.cwd() / path,
                                                          share_dir() / path]):
-        if candidate.is_file():
+        if candidate.exists():
             return candidate
     raise ValueError(f'{field}: no such file {value!r}')

@@ -141,6 +141,13 @@ def files(tmp_path_factory):
     out["empty_mcap"] = tmp / "empty.mcap"
     out["empty_mcap"].write_bytes(b"")
     out["half_bag"] = status_bag(tmp / "half_bag", cut=True)
+    out["header_only"] = status_bag(tmp / "header_only", n=0)  # magic and header, no chunk
+    mcap = out["header_only"] / "header_only_0.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:data.index(b"auv_reconfig.recording") + 22])
+    out["dir_full"] = tmp / "dir_full"
+    out["dir_full"].mkdir()
+    (out["dir_full"] / "keep.txt").write_text("a file of the user's\n")
     out["fifo"] = tmp / "fifo.yaml"  # opening it for reading would wait for a writer
     os.mkfifo(out["fifo"])
     out["fifo_mcap"] = tmp / "fifo.mcap"
@@ -351,6 +358,12 @@ REFUSED = [
     row(["bag", "info", "{random}"], "{random}", "not an MCAP file"),
     row(["bag", "info", "{empty_mcap}"], "{empty_mcap}", "not an MCAP file"),
     row(["bag", "repair", "{missing}"], "{missing}", "no such bag"),
+    row(["bag", "repair", "{header_only}"], "{header_only}/header_only_0.mcap:",
+        "nothing to repair", id="bag repair of a header-only bag"),
+    row(["bag", "repair", "{empty_mcap}"], "{empty_mcap}", "not an MCAP file",
+        id="bag repair of an empty file"),
+    row(["bag", "repair", "{half_bag}", "--output", "{dir_full}"], "{dir_full}:",
+        "exists already", id="bag repair --output into a directory that holds files"),
     # -- results and faults: checked before minutes of work -----------------------------
     row(["results", "--seeds", "0"], "--seeds", "0"),
     row(["results", "--population", "x"], "--population", "'x'"),

@@ -20,7 +20,7 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from auv_reconfig.recording import BagError, BagReader, BagWriter, validate
+from auv_reconfig.recording import BagError, BagReader, BagWriter, repair, validate
 from auv_reconfig.recording.msgdefs import SEPARATOR, full_definition, normalize_type
 from auv_reconfig.recording.qos import dump_profiles, load_profiles, profile
 from auv_reconfig_interfaces.msg import ReconfigurationEvent
@@ -346,3 +346,115 @@ def test_unknown_topic_is_named(tmp_path):
     """Writing to a topic never added names the topic."""
     with BagWriter(tmp_path / 'b') as bag, pytest.raises(BagError, match='/nope'):
         bag.write('/nope', b'', 0)
+
+
+# -- a write that fails (a full disk) -------------------------------------------------------
+# The file-size limit (RLIMIT_FSIZE) stands in for a full disk: writes past it fail with
+# EFBIG where a full disk fails with ENOSPC, through the same code (checked by hand on a
+# 3 MB tmpfs: ENOSPC, the same outcome).
+LIMITED = (
+    'import resource, signal, sys\n'
+    'signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n'
+    'limit = int(sys.argv[2])\n'
+    'resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))\n'
+    'from auv_reconfig.recording import BagError, BagWriter, repair\n'
+)
+WRITE_UNTIL_FULL = LIMITED + (
+    'try:\n'
+    '    bag = BagWriter(sys.argv[1], chunk_size=4096, flush_interval=100)\n'
+    "    bag.add_topic('/n', 'std_msgs/msg/UInt32')\n"
+    '    for i in range(10**6):\n'
+    "        bag.write('/n', b'\\x00\\x01\\x00\\x00' + i.to_bytes(4, 'little'), i)\n"
+    '    bag.close()\n'
+    'except BagError as exc:\n'
+    '    print(exc)\n'
+)
+
+
+def _cut_bag(path, n):
+    """A bag of ``n`` messages per topic in small chunks, cut in half (a killed recorder)."""
+    write_bag(path, n=n, chunk_size=1024)
+    mcap = next(Path(path).glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) // 2])
+    return path
+
+
+def _limited(script, *args):
+    return subprocess.run([sys.executable, '-c', script, *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_a_write_that_fails_ends_the_bag_at_its_last_complete_chunk(tmp_path):
+    """One line naming the file and the reason; the file cut to whole chunks; no .tmp."""
+    run = _limited(WRITE_UNTIL_FULL, tmp_path / 'b', 200_000)
+    lines = run.stdout.strip().splitlines()
+    assert len(lines) == 1 and not run.stderr, run.stdout + run.stderr
+    assert lines[0].startswith(f'{tmp_path / "b" / "b_0.mcap"}: cannot write (File too '
+                               'large): the bag ends at its last complete chunk, ')
+    kept = int(lines[0].split('chunk, ')[1].split(' messages')[0])
+    assert sorted(p.name for p in (tmp_path / 'b').iterdir()) == ['b_0.mcap', 'metadata.yaml']
+    assert os.path.getsize(tmp_path / 'b' / 'b_0.mcap') <= 200_000
+    r = BagReader(tmp_path / 'b')
+    assert r.recovered and r.message_count == kept > 1000
+    values = [int.from_bytes(m.data[4:], 'little') for m in r.messages()]
+    assert values == list(range(kept))  # every message of every whole chunk, nothing else
+    meta = yaml.safe_load((tmp_path / 'b' / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['message_count'] == kept
+
+
+def test_a_bag_that_cannot_start_leaves_nothing(tmp_path):
+    run = _limited(WRITE_UNTIL_FULL, tmp_path / 'b', 10)
+    assert run.stdout.strip() == f'{tmp_path / "b"}: cannot create the bag (File too large)'
+    assert not (tmp_path / 'b').exists()
+
+
+def test_repair_refuses_a_bag_without_a_complete_chunk(tmp_path):
+    """Header only (the recorder stopped before its first chunk): nothing to repair."""
+    with BagWriter(tmp_path / 'b') as bag:
+        bag.add_topic('/n', 'std_msgs/msg/UInt32')
+    mcap = tmp_path / 'b' / 'b_0.mcap'
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:data.index(b'auv_reconfig.recording') + 30])  # magic + header
+    assert BagReader(tmp_path / 'b').recovered
+    with pytest.raises(BagError, match=r'b_0\.mcap: nothing to repair: no complete chunk'):
+        repair(tmp_path / 'b')
+    assert mcap.read_bytes() == data[:data.index(b'auv_reconfig.recording') + 30]
+
+
+def test_repair_output_writes_elsewhere_and_leaves_the_bag(tmp_path):
+    _cut_bag(tmp_path / 'b', n=100)
+    before = {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()}
+    kept = BagReader(tmp_path / 'b').message_count
+    result = repair(tmp_path / 'b', output=tmp_path / 'elsewhere' / 'fixed')
+    assert result['output'] == str(tmp_path / 'elsewhere' / 'fixed')
+    assert result['messages'] == kept and result['damaged'] is None
+    assert {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()} == before
+    fixed = BagReader(tmp_path / 'elsewhere' / 'fixed')
+    assert not fixed.recovered and fixed.message_count == kept
+    validate(tmp_path / 'elsewhere' / 'fixed')
+    (tmp_path / 'full').mkdir()
+    (tmp_path / 'full' / 'x').write_text('x')
+    with pytest.raises(BagError, match='exists already and is not an empty directory'):
+        repair(tmp_path / 'b', output=tmp_path / 'full')
+
+
+@pytest.mark.parametrize('where', ['in_place', 'output'])
+def test_a_repair_that_cannot_be_written_changes_nothing(tmp_path, where):
+    """A full disk: one line, the bag as it was, no partial copy or temporary left."""
+    _cut_bag(tmp_path / 'b', n=300)
+    before = {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()}
+    out = tmp_path / 'copy'
+    script = LIMITED + (
+        'try:\n'
+        f'    repair(sys.argv[1], output={str(out)!r} if sys.argv[3] == "output" else None)\n'
+        'except BagError as exc:\n'
+        '    print(exc)\n')
+    run = _limited(script, tmp_path / 'b', 2000, where)
+    lines = run.stdout.strip().splitlines()
+    assert len(lines) == 1 and not run.stderr, run.stdout + run.stderr
+    assert 'File too large' in lines[0]
+    assert ('cannot repair in place' if where == 'in_place' else 'cannot write the repaired '
+            'copy') in lines[0]
+    assert {p.name: p.read_bytes() for p in (tmp_path / 'b').iterdir()} == before
+    assert not out.exists()

@@ -249,3 +249,52 @@ def test_record_all_discovers_unlisted_topics(tmp_path, ros_env):
     assert got == sent['counts'] == {'/auv/odom': 40, '/auv/reference': 40}
     assert BagReader(out).topics['/auv/reference'].type == \
         'trajectory_msgs/msg/MultiDOFJointTrajectory'
+
+
+def _file_size_limit(limit):
+    """preexec_fn: writes past ``limit`` bytes fail (EFBIG), as on a full disk (ENOSPC)."""
+    import resource
+
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+@pytest.mark.system
+def test_a_full_disk_ends_the_bag_at_its_last_chunk_in_one_line(tmp_path, ros_env):
+    """The recorder says so in one error line, exits 1, leaves no .tmp, and the bag reads.
+
+    The file-size limit stands in for a full disk (checked by hand on a 3 MB tmpfs:
+    ``No space left on device``, the same outcome); ``bag repair --output`` then writes
+    the complete bag elsewhere.
+    """
+    out = tmp_path / 'bag'
+    args = [sys.executable, '-m', 'auv_reconfig.nodes.recorder', '--ros-args', '-r',
+            '__ns:=/auv', '-p', f'output:={out}', '-p',
+            f'counts_file:={tmp_path / "counts" / "recorder.json"}']
+    rec = subprocess.Popen(args, env=ros_env, cwd=ROOT, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True,
+                           preexec_fn=_file_size_limit(400_000))
+    try:
+        publish(ros_env, 3000, 500, '--subscribers', '1')
+        status, stdout, stderr = rec.wait(timeout=60), rec.stdout.read(), rec.stderr.read()
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait(10)
+    log = stdout + stderr
+    assert status == 1, log
+    assert 'Traceback' not in log
+    (line,) = [ln for ln in log.splitlines() if '[ERROR]' in ln]
+    assert f'recording stopped: {out / "bag_0.mcap"}: cannot write (File too large): the bag ' \
+           'ends at its last complete chunk' in line
+    assert not list(tmp_path.rglob('*.tmp'))
+    bag = BagReader(out)
+    assert bag.recovered and bag.message_count > 1000
+    fixed = subprocess.run([sys.executable, '-m', 'auv_reconfig.app.cli', 'bag', 'repair',
+                            str(out), '--output', str(tmp_path / 'fixed')], cwd=ROOT,
+                           env=ros_env, capture_output=True, text=True, timeout=120)
+    assert fixed.returncode == 0, fixed.stderr
+    validate(tmp_path / 'fixed')
+    assert BagReader(tmp_path / 'fixed').message_count == bag.message_count

@@ -3,6 +3,10 @@
 ``auv-reconfig bag repair <bag>`` rewrites a bag whose recorder was killed
 (no summary, no footer: independent readers refuse it) into a complete one,
 losing at most its last unfinished chunk; the damaged file is kept beside it.
+``--output DIR`` writes the complete bag into the new directory DIR instead (when
+the bag's disk is full) and leaves the bag as it is. A bag with no complete chunk
+(header only) is refused, and so is a repair that cannot be written: one line,
+status 2, nothing changed.
 ``auv-reconfig bag info <bag>`` prints its topics, counts and whether it is
 complete.
 """
@@ -14,8 +18,11 @@ from auv_reconfig.recording import BagError, BagReader, repair
 
 
 def _repair(args):
-    result = repair(args.bag)
-    if result['damaged'] is None:
+    result = repair(args.bag, output=args.output)
+    if result['output'] is not None:
+        print(f'{args.bag}: repaired into {result["output"]}, {result["messages"]} messages on '
+              f'{result["topics"]} topics kept; {args.bag} is unchanged')
+    elif result['damaged'] is None:
         print(f'{args.bag}: complete already ({result["messages"]} messages on '
               f'{result["topics"]} topics); nothing to do')
     else:
@@ -42,6 +49,10 @@ def main(argv=None):
                         ('info', 'topics, counts, completeness')):
         s = sub.add_parser(name, help=help_)
         s.add_argument('bag', help='bag directory or .mcap file')
+        if name == 'repair':
+            s.add_argument('--output', metavar='DIR', default=None,
+                           help='write the repaired bag into the new directory DIR (e.g. on '
+                           'another disk) and leave the bag as it is')
     try:
         args = p.parse_args(sys.argv[1:] if argv is None else list(argv))
         return {'repair': _repair, 'info': _info}[args.command](args)

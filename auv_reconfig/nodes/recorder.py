@@ -17,7 +17,10 @@ effort if any publisher is, transient local if all are.
 
 SIGINT and SIGTERM finish the bag (summary, metadata.yaml); after SIGKILL the
 file is readable up to the last completed chunk (at most ``chunk_size`` bytes or
-``flush_interval`` s of messages are lost). Log times are the wall-clock receive
+``flush_interval`` s of messages are lost). When a write fails (the disk is full)
+the bag ends at its last complete chunk (``BagWriter``), the recorder says so in
+one error line and stops with exit status 1; a bag it cannot even start (a full
+disk at start-up) is one line and status 2. Log times are the wall-clock receive
 times (ns since the UNIX epoch), so replay reproduces the recorded timing.
 """
 
@@ -31,7 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from auv_reconfig.core.files import YAML_LIMIT, FileRefused, read_bytes
 from auv_reconfig.core.schema import load_yaml
-from auv_reconfig.recording import BagError, BagWriter
+from auv_reconfig.recording import BagError, BagWriteError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.overlap import Overlap
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
@@ -166,7 +169,8 @@ class Recorder(SuiteNode):
                                                 LATCHED_QOS)
         self._counting = True
         self.create_timer(period, self._discover)
-        self.create_timer(min(0.25, float(p('flush_interval').value) / 2), self.bag.poll)
+        self.exit_code = None
+        self.create_timer(min(0.25, float(p('flush_interval').value) / 2), self._poll)
         self.get_logger().info(f'recording {len(self._wanted)} topics'
                                f'{" and all discovered" if self._record_all else ""} '
                                f'into {self.bag.path}')
@@ -243,11 +247,29 @@ class Recorder(SuiteNode):
         self.last_message = time.monotonic()
         if self._overlap.is_copy(name, data, self.last_message):
             return
-        if name not in self.bag.topics:
-            offered = [profile_to_dict(i.qos_profile)
-                       for i in self.get_publishers_info_by_topic(name)]
-            self.bag.add_topic(name, self._subs[name][1], offered)
-        self.bag.write(name, data, now)
+        if self.bag.failure is not None:
+            return  # the bag ended at its last complete chunk; the node is stopping
+        try:
+            if name not in self.bag.topics:
+                offered = [profile_to_dict(i.qos_profile)
+                           for i in self.get_publishers_info_by_topic(name)]
+                self.bag.add_topic(name, self._subs[name][1], offered)
+            self.bag.write(name, data, now)
+        except BagWriteError as exc:
+            self._stop_on(exc)
+
+    def _poll(self):
+        if self.bag.failure is not None:
+            return
+        try:
+            self.bag.poll()
+        except BagWriteError as exc:
+            self._stop_on(exc)
+
+    def _stop_on(self, exc):
+        """A write failed: the bag ended at its last complete chunk; say so once and stop."""
+        self.get_logger().error(f'recording stopped: {exc}')
+        self.exit_code = 1
 
     def drain(self, executor, drain=1.8, quiet_spins=5, spin=0.02):
         """After a stop: take what DDS still holds, so an acknowledged publisher is complete.
@@ -278,11 +300,15 @@ class Recorder(SuiteNode):
 
     def close(self):
         """Finish the bag (summary, metadata.yaml), then the base class's close; idempotent."""
-        counts = self.bag.counts()
-        self.bag.close()
-        total = sum(counts.values())
-        self.get_logger().info(f'bag {self.bag.path} closed: {total} messages on '
-                               f'{len(counts)} topics')
+        if self.bag.failure is None:
+            try:
+                self.bag.close()
+            except BagWriteError as exc:
+                self._stop_on(exc)
+            else:
+                counts = self.bag.counts()
+                self.get_logger().info(f'bag {self.bag.path} closed: {sum(counts.values())} '
+                                       f'messages on {len(counts)} topics')
         super().close()
 
 

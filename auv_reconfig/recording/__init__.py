@@ -8,10 +8,10 @@
 * :mod:`.rosqos` — the one rclpy-aware module: QoSProfile <-> stored form, type lookup.
 """
 
-from .errors import BagError
+from .errors import BagError, BagWriteError
 from .reader import BagReader, RawMessage, TopicInfo, validate
 from .repair import repair
 from .writer import BagWriter
 
-__all__ = ['BagError', 'BagReader', 'BagWriter', 'RawMessage', 'TopicInfo', 'repair',
-           'validate']
+__all__ = ['BagError', 'BagReader', 'BagWriteError', 'BagWriter', 'RawMessage', 'TopicInfo',
+           'repair', 'validate']

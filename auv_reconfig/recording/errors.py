@@ -3,3 +3,14 @@
 
 class BagError(ValueError):
     """A bag that cannot be written or read; the message names the file and the fault."""
+
+
+class BagWriteError(BagError):
+    """Writing a bag failed (full disk, I/O error): it ends at its last complete chunk.
+
+    ``reason`` is the system's word for it ('No space left on device').
+    """
+
+    def __init__(self, message, reason=''):
+        super().__init__(message)
+        self.reason = reason

@@ -17,17 +17,25 @@ so a process killed with SIGKILL leaves a file readable up to the last complete
 chunk (:class:`~.reader.BagReader` recovers it), and ``metadata.yaml`` is kept up
 to date at every flush. Timestamps are nanosecond UNIX times unless the caller
 chooses another epoch. Not thread-safe: one thread writes.
+
+A write that fails (a full disk, a file-size limit, an I/O error) ends the bag at
+its last complete chunk: the file is cut back to the end of the last record that
+was written whole, ``metadata.yaml`` is rewritten with what that part holds (when
+there is room for it), no ``.tmp`` file is left, and :class:`BagWriteError` says so
+in one line. The bag then reads back as one cut short (``BagReader.recovered``),
+and ``auv-reconfig bag repair --output DIR`` writes a complete copy elsewhere.
 """
 
+import errno
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from .errors import BagError
+from .errors import BagError, BagWriteError
 from .msgdefs import DefinitionNotFound, full_definition, normalize_type, type_hash
 from .qos import dump_profiles, load_profiles
 
@@ -87,19 +95,13 @@ class BagWriter:
             raise ValueError(f'flush_interval must be > 0 s, got {flush_interval}')
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise BagError(f'{self.path}: bag output exists already (choose a new directory)')
-        self.path.mkdir(parents=True, exist_ok=True)
+        created = not self.path.exists()
         self.mcap_path = self.path / f'{self.path.name}_0.mcap'
         self.chunk_size = int(chunk_size)
         self.flush_interval = float(flush_interval)
         self.fsync = bool(fsync)
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._definitions = definitions or full_definition
-        self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()
-        # The mcap Writer never closes a chunk by itself (huge chunk_size): this class
-        # closes it, so that every closed chunk is also flushed and synced.
-        self._writer = Writer(self._file, chunk_size=2**62, compression=CompressionType.ZSTD,
-                              enable_data_crcs=True)
-        self._writer.start(profile='ros2', library=LIBRARY)
         self._schemas = {}
         self._topics = {}
         self._pending = 0
@@ -107,7 +109,39 @@ class BagWriter:
         self._last_meta = 0.0
         self._stats = _Stats()
         self._closed = False
-        self._write_metadata_yaml()
+        self.failure = None  # the BagWriteError that ended the bag early, if one did
+        self._file = None
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()
+            # The mcap Writer never closes a chunk by itself (huge chunk_size): this class
+            # closes it, so that every closed chunk is also flushed and synced.
+            self._writer = Writer(self._file, chunk_size=2**62,
+                                  compression=CompressionType.ZSTD, enable_data_crcs=True)
+            self._writer.start(profile='ros2', library=LIBRARY)
+            self._file.flush()
+            self._write_metadata_yaml()
+        except OSError as exc:
+            self._discard(created)
+            raise BagWriteError(f'{self.path}: cannot create the bag ({_why(exc)})',
+                                _why(exc)) from None
+        # What the file holds whole: its length and the counts of that part.
+        self._good = (self._file.tell(), {}, replace(self._stats))
+
+    def _discard(self, created):
+        """Remove what a bag that could not start left behind (best effort)."""
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+        for f in (self.mcap_path, self.path / 'metadata.yaml', self.path / 'metadata.yaml.tmp'):
+            f.unlink(missing_ok=True)
+        if created:
+            try:
+                self.path.rmdir()
+            except OSError:
+                pass
 
     # -- context manager -------------------------------------------------------------
     def __enter__(self):
@@ -169,10 +203,13 @@ class BagWriter:
         except KeyError:
             raise BagError(f'{self.mcap_path}: topic {topic!r} was not added') from None
         log_time = int(log_time)
-        self._writer.add_message(channel_id=t.channel_id, log_time=log_time, data=bytes(data),
-                                 publish_time=log_time if publish_time is None
-                                 else int(publish_time),
-                                 sequence=t.count)
+        try:
+            self._writer.add_message(channel_id=t.channel_id, log_time=log_time,
+                                     data=bytes(data), publish_time=log_time
+                                     if publish_time is None else int(publish_time),
+                                     sequence=t.count)
+        except OSError as exc:
+            self._fail(exc)
         t.count += 1
         s = self._stats
         s.count += 1
@@ -192,32 +229,83 @@ class BagWriter:
     def flush(self):
         """Close the open chunk, write it out and sync; refresh metadata.yaml (≤ 1/s)."""
         self._check_open()
-        if self._pending:
-            self._writer.flush()
-            self._stats.chunks += 1
-            if self.fsync:
-                os.fsync(self._file.fileno())
-            self._pending = 0
-        self._last_flush = time.monotonic()
-        if self._last_flush - self._last_meta >= 1.0:
+        try:
+            if self._pending:
+                self._writer.flush()
+                self._stats.chunks += 1
+                if self.fsync:
+                    os.fsync(self._file.fileno())
+                self._pending = 0
+                self._mark_good()
+            self._last_flush = time.monotonic()
+            if self._last_flush - self._last_meta >= 1.0:
+                self._write_metadata_yaml()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _mark_good(self, chunk=True):
+        """The file holds every record written so far, whole: remember where it ends.
+
+        ``chunk``: the messages written so far are all in it (a chunk was just
+        closed); otherwise (an attachment or a metadata record was written while
+        messages wait in the open chunk) only the length moves on.
+        """
+        if chunk:
+            self._good = (self._file.tell(), self.counts(), replace(self._stats))
+        else:
+            self._good = (self._file.tell(), *self._good[1:])
+
+    def _fail(self, exc):
+        """A write failed: end the bag at its last complete chunk and raise BagWriteError."""
+        end, counts, stats = self._good
+        self._closed = True
+        try:
+            self._file.close()  # its buffer is lost with the failed write: cut back below
+        except OSError:
+            pass
+        try:
+            os.truncate(self.mcap_path, end)
+        except OSError:
+            pass
+        for name, t in self._topics.items():
+            t.count = counts.get(name, 0)
+        self._stats = stats
+        try:
             self._write_metadata_yaml()
+        except OSError:
+            pass  # the previous metadata.yaml stays: behind, but true
+        seconds = (stats.end - stats.start) * 1e-9 if stats.count else 0.0
+        self.failure = BagWriteError(
+            f'{self.mcap_path}: cannot write ({_why(exc)}): the bag ends at its last complete '
+            f'chunk, {stats.count} messages over {seconds:.1f} s '
+            f'(auv-reconfig bag repair --output DIR writes a complete copy elsewhere)',
+            _why(exc))
+        raise self.failure from None
 
     def add_attachment(self, name, data, media_type='application/octet-stream',
                        log_time=None, create_time=0):
         """Store a file (e.g. the mission YAML) as an MCAP attachment; written at once."""
         self._check_open()
         now = time.time_ns() if log_time is None else int(log_time)
-        self._writer.add_attachment(create_time=int(create_time), log_time=now, name=name,
-                                    media_type=media_type, data=bytes(data))
-        self._file.flush()
+        try:
+            self._writer.add_attachment(create_time=int(create_time), log_time=now, name=name,
+                                        media_type=media_type, data=bytes(data))
+            self._file.flush()
+            self._mark_good(chunk=not self._pending)
+        except OSError as exc:
+            self._fail(exc)
 
     def add_metadata(self, name, data):
         """Store a key/value record (str -> str) in the MCAP file; written at once."""
         self._check_open()
         if name == 'rosbag2':
             raise BagError(f'{self.mcap_path}: metadata name "rosbag2" is reserved')
-        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
-        self._file.flush()
+        try:
+            self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+            self._file.flush()
+            self._mark_good(chunk=not self._pending)
+        except OSError as exc:
+            self._fail(exc)
 
     # -- finishing -------------------------------------------------------------------
     def bag_metadata(self):
@@ -255,27 +343,48 @@ class BagWriter:
         text = yaml.safe_dump({'rosbag2_bagfile_information': self.bag_metadata()},
                               default_flow_style=False, sort_keys=False)
         tmp = self.path / 'metadata.yaml.tmp'
-        tmp.write_text(text, encoding='utf-8')
-        tmp.replace(self.path / 'metadata.yaml')
+        try:
+            tmp.write_text(text, encoding='utf-8')
+            tmp.replace(self.path / 'metadata.yaml')
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
         self._last_meta = time.monotonic()
 
     def close(self):
         """Finish the MCAP file (summary, indexes, ``rosbag2`` record) and metadata.yaml."""
         if self._closed:
             return
-        self._writer.flush()
-        body = yaml.safe_dump(self.bag_metadata(), default_flow_style=False,
-                              sort_keys=False).strip()
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': body,
-                                              'ROS_DISTRO': ROS_DISTRO})
-        self._writer.finish()
-        self._file.flush()
-        if self.fsync:
-            os.fsync(self._file.fileno())
-        self._file.close()
-        self._closed = True
-        self._write_metadata_yaml()
+        try:
+            self._writer.flush()
+            if self.fsync:
+                os.fsync(self._file.fileno())
+            self._mark_good()
+            body = yaml.safe_dump(self.bag_metadata(), default_flow_style=False,
+                                  sort_keys=False).strip()
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': body,
+                                                  'ROS_DISTRO': ROS_DISTRO})
+            self._writer.finish()
+            self._file.flush()
+            if self.fsync:
+                os.fsync(self._file.fileno())
+            self._file.close()
+            self._closed = True
+            self._write_metadata_yaml()
+        except OSError as exc:
+            if self._closed:  # the file is complete; only metadata.yaml could not be written
+                raise BagWriteError(f'{self.path / "metadata.yaml"}: cannot write '
+                                    f'({_why(exc)}); the .mcap file is complete',
+                                    _why(exc)) from None
+            self._fail(exc)
 
     def _check_open(self):
+        if self.failure is not None:
+            raise self.failure
         if self._closed:
             raise BagError(f'{self.mcap_path}: bag is closed')
+
+
+def _why(exc):
+    """The reason of an OSError in words ('No space left on device')."""
+    return exc.strerror or os.strerror(exc.errno or errno.EIO)

@@ -102,10 +102,14 @@ class SuiteNode(Node):
         """Write ``published`` to the ``counts_file`` parameter's file (when set)."""
         path = self.get_parameter('counts_file').value
         if path:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
             tmp = Path(f'{path}.tmp')
-            tmp.write_text(json.dumps(dict(self.published), indent=2, sort_keys=True))
-            tmp.replace(path)
+            try:
+                Path(path).parent.mkdir(parents=True, exist_ok=True)
+                tmp.write_text(json.dumps(dict(self.published), indent=2, sort_keys=True))
+                tmp.replace(path)
+            except OSError as exc:  # a full disk: say so in one line, leave no .tmp
+                tmp.unlink(missing_ok=True)
+                self.get_logger().error(f'cannot write {path} ({exc.strerror or exc})')
 
     def close(self):
         """Stop every timer, subscription and service (idempotent); then write the counts."""

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from rclpy.serialization import serialize_message
 
 from auv_reconfig.app import cli
@@ -81,6 +82,7 @@ MISSIONS = {
     "rotor_radius_text": ("rotor_radius: 4.0", "rotor_radius: four"),
     "hover_1h": ("duration: 45.0", "duration: 3600.0"),  # valid at 20 Hz, not at 1 kHz
     "exponents": ("speed: 0.7", "speed: 7e-1"),  # accepted
+    "transit_zero": ("goal: [44.0, 0.0, 12.0]", "goal: [0.0, 0.0, 3.0]"),
 }
 MISSIONS["exponents_more"] = ("population: 64", "population: 6.4e1")
 
@@ -157,6 +159,11 @@ def files(tmp_path_factory):
     os.mkfifo(out["bag_meta_fifo"] / "metadata.yaml")
     out["big"] = tmp / "big.yaml"  # 4 MiB of comment and one byte more
     out["big"].write_bytes(b"#" * (4 * 2**20) + b"\n")
+    rsm = yaml.safe_load(vehicle)
+    for n in (0, 17, 1000):
+        out[f"v_thrusters_{n}"] = tmp / f"v_thrusters_{n}.yaml"
+        out[f"v_thrusters_{n}"].write_text(yaml.safe_dump({**rsm, "thrusters": [
+            {**rsm["thrusters"][0], "name": f"t{i}"} for i in range(n)]}), encoding="utf-8")
     out["m_vehicle_zero"] = tmp / "m_vehicle_zero.yaml"
     out["m_vehicle_zero"].write_text(_edited(mission, f"vehicle: {RSM}", "vehicle: /dev/zero",
                                              "mission"), encoding="utf-8")
@@ -220,6 +227,12 @@ REFUSED = [
         id="vehicle tracking point 50 m"),
     row([*OPT, "--vehicle", "{dir}"], "{dir}: file:", "is a directory, not a regular file",
         id="vehicle is a directory"),
+    row([*OPT, "--vehicle", "{v_thrusters_1000}"], "{v_thrusters_1000}: thrusters:",
+        "must list 1 to 16 thrusters, got 1000", id="vehicle of 1000 thrusters"),
+    row([*OPT, "--vehicle", "{v_thrusters_17}"], "thrusters:", "1 to 16", "got 17",
+        id="vehicle of 17 thrusters"),
+    row([*OPT, "--vehicle", "{v_thrusters_0}"], "thrusters:", "1 to 16", "got 0",
+        id="vehicle of no thruster"),
     # -- files that are not regular files or are too large (read before a byte) ----------
     row([*OPT, "--vehicle", "/dev/zero"], "/dev/zero: file:", "a character device",
         "not a regular file", id="vehicle /dev/zero (a file that never ends)", proc=True),
@@ -261,6 +274,9 @@ REFUSED = [
     row(["mission", "--mission", "{m_hover_1h}", "--control-rate", "1000", "--no-record"],
         "control_rate_hz: 1000 Hz", "'hub_hover'", "3600000 control steps",
         "at most 1000000", id="mission 1 h hover at 1 kHz over the step limit"),
+    row(["optimize", "--task", "transit", "--mission", "{m_transit_zero}"],
+        "{m_transit_zero}: tasks[0].goal:", "is 0 m from the start", "a transit must move",
+        id="mission zero-length transit (named, not the next task)"),
     row(["optimize", "--task", "transit", "--mission", "{m_kind_hover}"],
         "tasks[0].kind:", "'hover'", id="mission unknown task kind"),
     row(["optimize", "--task", "transit", "--mission", "{m_speed_negative}"],

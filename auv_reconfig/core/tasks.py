@@ -198,6 +198,7 @@ _TASK_FIELDS = {
     "start_time",
 }
 MAX_TASK_STEPS = 1_000_000  # control steps of one task: 5.6 h at 50 Hz
+MIN_TRANSIT = 1e-3  # m: a transit shorter than this goes nowhere
 POSITION_LIMIT = 1e6  # m: |x|, |y|, |z| of a task's points (float64 keeps 1e-10 m there)
 
 
@@ -235,6 +236,11 @@ def load_task(f: Fields, default_dt=0.05, start=None):
                     yaw=np.radians(f.float("yaw_deg", 0.0, lo=-360.0, hi=360.0)))
     if kind == "station_keeping" and task.duration <= 0:
         raise f.error("duration", "is required (> 0) for station keeping")
+    if kind == "transit" and task._path_length() < MIN_TRANSIT:
+        # Else the task would hold where it starts and the next one be blamed for the gap.
+        raise f.error("goal", f"is {task._path_length():.3g} m from the start "
+                      f"{list(task.start)}: a transit must move (at least {MIN_TRANSIT * 1e3:g} "
+                      "mm); use kind station_keeping to hold a point", list(task.goal))
     if 0 < task.duration < task.motion_time() - 1e-9:
         raise f.error("duration", f"is shorter than the {task.motion_time():.1f} s the path "
                       "takes at this speed", task.duration)

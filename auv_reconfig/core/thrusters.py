@@ -108,15 +108,22 @@ _MODEL_FIELDS = {
     "servo_time_constant",
 }
 _UNIT_FIELDS = {"name", "position", "azimuth_deg", "elevation_deg"}
+# Thrusters a vehicle file may list. Vectored AUVs carry 3-8 (the RSM 4, the BlueROV2
+# Heavy 8); every candidate of a search carries two angles per thruster and the
+# allocation's active set grows with their number, so a file of 1,000 is a mistake to
+# name at once, not a vehicle to search over.
+MAX_THRUSTERS = 16
 
 
 def load_thrusters(vehicle_fields: Fields):
-    """Read ``thruster_model`` and ``thrusters`` of a vehicle file."""
+    """Read ``thruster_model`` and ``thrusters`` of a vehicle file (1..MAX_THRUSTERS of them)."""
     model = vehicle_fields.sub("thruster_model")
     model.reject_unknown(_MODEL_FIELDS)
+    raw = vehicle_fields.raw("thrusters")
+    if isinstance(raw, list) and not 1 <= len(raw) <= MAX_THRUSTERS:
+        raise vehicle_fields.error(
+            "thrusters", f"must list 1 to {MAX_THRUSTERS} thrusters, got {len(raw)}")
     units = vehicle_fields.items("thrusters")
-    if not units:
-        raise vehicle_fields.error("thrusters", "needs at least one thruster", [])
     names, positions, bounds = [], [], []
     for unit in units:
         unit.reject_unknown(_UNIT_FIELDS)

@@ -278,3 +278,61 @@ def test_run_that_never_ran_a_task(tmp_path):
     assert task['task'] == 'whole run' and task['duration'] == pytest.approx(5.0)
     assert task['tracking_rms_status'] == pytest.approx(0.5)
     assert any('only: aborted, reconfiguring' in n for n in m['notes'])
+
+
+def split_run(full, run_dir, at_s=11.5):
+    """The synthetic run as a recorder restarted at sim ``at_s`` s left it: ``bag``, ``bag-2``.
+
+    The reconfiguration events are latched (transient local, depth 1), so the restarted
+    recorder's first message on that topic is a copy of the last event before the
+    restart, byte for byte.
+    """
+    from auv_reconfig.recording import BagReader
+    from auv_reconfig.recording.qos import profile
+
+    src = BagReader(full)
+    split = T0_LOG + int(at_s * 0.5e9)
+    latched = '/auv/reconfiguration'
+    msgs = list(src.messages())
+    last_event = [m for m in msgs if m.topic == latched and m.log_time < split][-1]
+    for name, part, replay in (('bag', [m for m in msgs if m.log_time < split], []),
+                               ('bag-2', [m for m in msgs if m.log_time >= split],
+                                [last_event])):
+        with BagWriter(run_dir / name) as bag:
+            for topic, info in src.topics.items():
+                qos = [profile(durability='transient_local', depth=1)] if topic == latched \
+                    else [profile()]
+                bag.add_topic(topic, info.type, qos, definition=info.definition)
+            for name_, data in src.attachments.items():
+                bag.add_attachment(name_, data, 'application/yaml')
+            for m in replay:
+                bag.write(m.topic, m.data, split)
+            for m in part:
+                bag.write(m.topic, m.data, m.log_time)
+
+
+def test_a_restarted_recording_is_read_from_every_segment(tmp_path, capsys):
+    """The run folder, or its bags, give the report of the whole run; latched copies once."""
+    make_run_bag(tmp_path / 'full')
+    assert main([str(tmp_path / 'full'), '--out', str(tmp_path / 'r_full'), '--no-plots']) == 0
+    whole = json.loads((tmp_path / 'r_full' / 'metrics.json').read_text())
+    run = tmp_path / 'run'
+    split_run(tmp_path / 'full', run)
+    capsys.readouterr()
+    # The first segment alone holds only the first task (what the report used to show).
+    assert main([str(run / 'bag'), '--out', str(tmp_path / 'r_one'), '--no-plots']) == 0
+    one = json.loads((tmp_path / 'r_one' / 'metrics.json').read_text())
+    assert [t['task'] for t in one['tasks']] == ['approach']
+    assert [t['task'] for t in whole['tasks']] == ['approach', 'inspect']
+    for args, out in (([str(run)], run / 'report'),
+                      ([str(run / 'bag'), str(run / 'bag-2')], tmp_path / 'r_both')):
+        assert main([*args, '--no-plots'] + ([] if out == run / 'report'
+                                             else ['--out', str(out)])) == 0
+        printed = capsys.readouterr().out
+        m = json.loads((out / 'metrics.json').read_text())
+        assert m['tasks'] == whole['tasks']
+        assert m['reconfigurations'] == whole['reconfigurations']  # the copy dropped
+        (note,) = m['notes']
+        assert note == ('read 2 segments of a restarted recording (bag, bag-2); 1 latched '
+                        'messages a restarted recorder received again were dropped')
+        assert f'note: {note}' in printed

@@ -7,6 +7,13 @@ under the vehicle's namespace (``/auv/odom``); the namespace is found from the
 bag, or given when a bag holds several vehicles. Time is sim time: header
 stamps where messages have them, else the log time mapped through /clock.
 No rclpy here: the report and the bring-up's summary use it on any machine.
+
+A recording the bring-up restarted is several bags (``bag``, ``bag-2``, …): given
+them, or the run folder that holds them, the run is read from every segment in
+order. A restarted recorder receives the latched (transient local) history of
+its topics again; those copies, the first messages of a segment that repeat the
+last ones recorded before it byte for byte and in order, are dropped, so each
+event appears once.
 """
 
 import tempfile
@@ -15,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_reconfig.recording import BagError, BagReader
+from auv_reconfig.recording import BagError, BagReader, bag_segments
+from auv_reconfig.recording.overlap import Overlap
+from auv_reconfig.recording.qos import load_profiles
 from auv_reconfig.ros import names
 
 # Report keys of the suite topics (relative names, or absolute ones by convention).
@@ -117,20 +126,54 @@ class RunData:
         return key in self.series and len(self.series[key]) > 0
 
 
+def _latched(info):
+    """True when a topic's publishers offered transient local durability (a latched topic)."""
+    try:
+        return any(p.get('durability') == 'transient_local'
+                   for p in load_profiles(info.offered_qos_profiles))
+    except (ValueError, TypeError, AttributeError):
+        return False
+
+
 def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
-    """Read a bag into :class:`RunData`; BagError / ReportError for unusable input."""
+    """Read a run into :class:`RunData`; BagError / ReportError for unusable input.
+
+    ``path`` is a bag, a run folder (every segment of its recording) or a list of
+    either; the segments are read in order as one run (module docstring).
+    """
     notes = []
-    bag = BagReader(path)
-    if bag.recovered:
-        notes.append('bag was not closed (recorder killed?): read up to its last complete '
-                     'chunk')
-    ns = bag_namespace(bag.topics, namespace)
+    paths = [p for item in ([path] if isinstance(path, (str, Path)) else path)
+             for p in bag_segments(item)]
+    bags = [BagReader(p) for p in paths]
+    for b in bags:
+        if b.recovered:
+            where = f' ({b.mcap_path.parent.name})' if len(bags) > 1 else ''
+            notes.append(f'bag{where} was not closed (recorder killed?): read up to its last '
+                         'complete chunk')
+    bag = bags[0]
+    topics = {name: info for b in reversed(bags) for name, info in b.topics.items()}
+    ns = bag_namespace(topics, namespace)
     full = {key: names.resolve(rel, ns) for key, rel in TOPICS.items()}
     keys = {topic: key for key, topic in full.items()
-            if topic in bag.topics and bag.topics[topic].count > 0}
+            if any(topic in b.topics and b.topics[topic].count > 0 for b in bags)}
     raw = {key: [] for key in keys.values()}
-    for m, msg in bag.decoded(list(keys)):  # one pass over the chunks for every topic
-        raw[keys[m.topic]].append((m.log_time, msg))
+    overlap = Overlap(window=float('inf'))
+    dropped = 0
+    for i, b in enumerate(bags):
+        wanted = [t for t in keys if t in b.topics]
+        latched = {t for t in wanted if _latched(b.topics[t])}
+        if i:
+            for t in latched:
+                overlap.resubscribed(t, 0.0)
+        for m, msg in b.decoded(wanted):  # one pass over the chunks for every topic
+            if m.topic in latched and overlap.is_copy(m.topic, m.data, 0.0):
+                dropped += 1
+                continue
+            raw[keys[m.topic]].append((m.log_time, msg))
+    if len(bags) > 1:
+        notes.append(f'read {len(bags)} segments of a restarted recording '
+                     f'({", ".join(b.mcap_path.parent.name for b in bags)}); {dropped} latched '
+                     'messages a restarted recorder received again were dropped')
     if not raw:
         raise BagError(f'{bag.mcap_path}: none of the suite topics '
                        f'({", ".join(full.values())}) is in this bag')
@@ -155,7 +198,8 @@ def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
     series = {k: Series((sim[k] - t0) * 1e-9, [m for _, m in raw[k]]) for k in raw}
     mission = _load_mission_yaml(bag, mission_file, notes)
     vehicle = _load_vehicle(bag, vehicle_file, notes)
-    return RunData(str(bag.mcap_path), series, notes, mission, vehicle, t0, ns)
+    return RunData(', '.join(str(b.mcap_path) for b in bags), series, notes, mission, vehicle,
+                   t0, ns)
 
 
 def _load_mission_yaml(bag, mission_file, notes):

@@ -522,7 +522,7 @@ def run(args):
         try:
             from auv_reconfig.app import report
 
-            report.main([str(bags[0]), '--output', str(run_dir)])
+            report.main([*(str(b) for b in bags), '--output', str(run_dir)])
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
             print(f'bring-up: report failed: {exc}', file=sys.stderr)
     return status

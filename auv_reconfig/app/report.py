@@ -1,6 +1,8 @@
 """``auv-reconfig report <bag>``: per-task metrics and plots of a recorded run.
 
-Reads any rosbag2 MCAP bag carrying the suite's topics (``analysis.rundata``),
+Reads any rosbag2 MCAP bag carrying the suite's topics (``analysis.rundata``) —
+several bags, or a run folder, for a recording the bring-up restarted (``bag``,
+``bag-2``, …: every segment is read, in order) —
 prints the per-task table of ``analysis.metrics`` and writes ``report.md``,
 ``metrics.json`` and the PNGs of ``analysis.plots``. Unusable input (not a bag,
 no suite topic, bad vehicle file) is one line and exit status 2.
@@ -16,7 +18,7 @@ from auv_reconfig.analysis.metrics import compute, task_segments_quiet
 from auv_reconfig.analysis.plots import plot_all
 from auv_reconfig.analysis.rundata import ReportError, load_run
 from auv_reconfig.app.common import Parser, UsageError
-from auv_reconfig.recording import BagError
+from auv_reconfig.recording import BagError, bag_segments
 
 
 def _fmt(value, spec):
@@ -95,8 +97,10 @@ def write_report(bag, out, vehicle_file=None, mission_file=None, plots=True, nam
 
 
 def default_out(bag):
-    """``<bag dir>/../report``: beside the bag in a run directory."""
+    """``<bag dir>/../report``: beside the bag in a run directory (in a run folder given)."""
     bag = Path(bag)
+    if bag_segments(bag) != [bag]:
+        return bag / 'report'
     base = bag.parent if bag.is_file() else bag
     return base.parent / 'report'
 
@@ -105,7 +109,8 @@ def main(argv=None):
     """``auv-reconfig report <bag>``; returns the exit status (2 for unusable input)."""
     parser = Parser(prog='auv-reconfig report',
                     description='print metrics and plot a recorded bag')
-    parser.add_argument('bag', help='rosbag2 MCAP bag directory or .mcap file')
+    parser.add_argument('bag', nargs='+', help='rosbag2 MCAP bag directory or .mcap file; '
+                        'several, or a run folder, for a restarted recording (bag, bag-2, ...)')
     parser.add_argument('--out', '--output', dest='out',
                         help='directory for report.md, metrics.json and the PNGs '
                         '(default: <bag>/../report)')
@@ -118,7 +123,7 @@ def main(argv=None):
     except UsageError as exc:
         print(f'auv-reconfig report: error: {exc}', file=sys.stderr)
         return 2
-    out = Path(args.out) if args.out else default_out(args.bag)
+    out = Path(args.out) if args.out else default_out(args.bag[0])
     try:
         report = write_report(args.bag, out, args.vehicle, args.mission,
                               plots=not args.no_plots, namespace=args.namespace)

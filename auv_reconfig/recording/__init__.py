@@ -9,9 +9,9 @@
 """
 
 from .errors import BagError, BagWriteError
-from .reader import BagReader, RawMessage, TopicInfo, validate
+from .reader import BagReader, RawMessage, TopicInfo, bag_segments, validate
 from .repair import repair
 from .writer import BagWriter
 
 __all__ = ['BagError', 'BagReader', 'BagWriteError', 'BagWriter', 'RawMessage', 'TopicInfo',
-           'repair', 'validate']
+           'bag_segments', 'repair', 'validate']

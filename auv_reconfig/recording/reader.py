@@ -12,6 +12,7 @@ section CRC and the summary CRC, and the summary's statistics against a full sca
 """
 
 import io
+import re
 import struct
 import zlib
 from dataclasses import dataclass
@@ -63,6 +64,25 @@ class RawMessage:
     publish_time: int
     data: bytes
     sequence: int = 0
+
+
+_SEGMENT = re.compile(r'bag(-[1-9][0-9]*)?')
+
+
+def bag_segments(path):
+    """The bags to read for ``path``, in recording order.
+
+    A bag (directory or ``.mcap``) is itself. A run folder — a directory that is
+    not a bag and holds ``bag``, ``bag-2``, … (the recorder restarted by the
+    bring-up writes the next one) — gives every segment of its recording.
+    """
+    path = Path(path)
+    if path.is_dir() and not (path / 'metadata.yaml').exists() \
+            and not any(path.glob('*.mcap')):
+        found = [p for p in path.iterdir() if p.is_dir() and _SEGMENT.fullmatch(p.name)]
+        if found:
+            return sorted(found, key=lambda p: int(p.name[4:] or 1))
+    return [path]
 
 
 def find_mcap(path):

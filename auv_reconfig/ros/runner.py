@@ -39,7 +39,7 @@ def loop_executor():
     The loop's speed is set by the per-message overhead of four processes in a
     ring; the events executor (C++ event queue) costs a fraction of the
     wait-set rebuild the SingleThreadedExecutor does per callback
-    (``bench/bench_executor.py``: 0.43 of its CPU per control step, every loop
+    (``bench/bench_executor.py``: 0.45 of its CPU per control step, every loop
     node alike). ``AUV_RECONFIG_EXECUTOR=single`` selects the latter.
 
     rclpy 7.1.6's EventsExecutor segfaults on a *task* that raises (a future's

@@ -134,7 +134,7 @@ def test_second_request_while_busy_is_refused(running, monkeypatch):
 
 
 def test_deadline_holds_for_a_population_of_10000(running):
-    """A huge generation is cut between chunks: the answer comes by deadline + 1 s."""
+    """A huge generation is cut inside its batches: the answer comes by deadline + 1 s."""
     node, client_node, cex = running
     req = make_request(node.vehicle, population=10000, generations=40)
     req.deadline = 2.0

@@ -6,6 +6,7 @@ full-budget figures come from ``make bench`` and ``make results``.
 
 import dataclasses
 import threading
+import time
 from pathlib import Path
 
 import numba
@@ -146,7 +147,7 @@ def test_divergent_candidates_are_penalised_not_fatal(problem):
     nan[2 * n] = np.nan
     f_track, f_energy, total, r, done = Scorer(vehicle, task, OptimizerSettings()).objectives(
         np.array([x, wild, nan]))
-    assert done == 3
+    assert list(done) == [0, 1, 2]
     assert np.all(np.isfinite(total))
     assert r.saturation[1] > 0.5 and total[1] > total[0] + 1.0
     assert r.diverged[2] and total[2] > 1e3
@@ -159,3 +160,79 @@ def test_divergent_candidates_are_penalised_not_fatal(problem):
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         OptimizerSettings(**{field: value})
+
+
+# -- a deadline or a cancel inside a batch --------------------------------------------------
+@pytest.mark.parametrize("kernel", ["vector", "scalar"])
+def test_the_kernels_stop_inside_a_batch_and_the_rest_is_unchanged(problem, kernel):
+    """A flag set while a batch runs ends it within STOP_EVERY steps per lane.
+
+    The lanes it stopped say so (``stopped``); every lane it did not stop has exactly
+    the figures of a run without the flag (lanes are independent of their neighbours).
+    """
+    from auv_reconfig.core.kernels import STATUS_STOPPED, STOP_EVERY, no_stop
+    from auv_reconfig.core.optimizer import _Space, latin_hypercube
+    from auv_reconfig.core.rollout import Rollout
+
+    vehicle, _ = problem
+    # A batch of about a second on a quiet machine (the whole survey at 50 Hz), stopped
+    # a tenth of the way through.
+    mission = load_mission(REPO / "config/missions/tidal_turbine.yaml")
+    task = dataclasses.replace(mission.task("survey"), dt=0.02)
+    space = _Space(vehicle.search, vehicle.baseline_configuration.to_vector(),
+                   vehicle.thrusters.n, None)
+    x = space.full(latin_hypercube(space, 1024 if kernel == "vector" else 256,
+                                   np.random.default_rng(5)))
+    # A lane of the first block (the first the kernels run) that ends at its first step.
+    x[3, 2 * vehicle.thrusters.n] = np.nan
+    rollout = Rollout(vehicle, task, kernel=kernel)
+    t0 = time.perf_counter()
+    whole = rollout.run(x, stop=no_stop())
+    took = time.perf_counter() - t0
+    assert not whole.stopped.any()
+    flag = np.ones(1, dtype=np.int64)  # set before the batch: every lane stops at once
+    none = rollout.run(x, stop=flag)
+    assert none.stopped.all() and not none.steps_done.any()
+    flag[0] = 0
+    timer = threading.Timer(0.1 * took, flag.__setitem__, (0, 1))  # early in the batch
+    timer.start()
+    part = rollout.run(x, stop=flag)
+    timer.join()
+    kept = ~part.stopped
+    assert part.stopped.any()
+    assert kept[3] and part.diverged[3]  # it ended before the stop
+    assert np.all(part.steps_done[part.stopped] % STOP_EVERY == 0)
+    for name in ("ise", "energy", "saturation", "steps_done", "final", "max_error"):
+        assert np.array_equal(getattr(part, name)[kept], getattr(whole, name)[kept],
+                              equal_nan=True), name
+    assert STATUS_STOPPED not in (0.0, 1.0, 2.0)
+
+
+def test_a_deadline_inside_the_first_batch_answers_with_the_configuration_in_use(problem):
+    """No candidate scored whole before the deadline: the answer is what flies now, at once."""
+    vehicle, task = problem
+    settings = _small(population=2000, generations=40, deadline=0.05)
+    res = optimize(vehicle, task, vehicle.baseline_configuration, settings)
+    assert res.stopped_by == "deadline" and res.generations_done == 0
+    assert res.wall_time < 0.05 + 0.5
+    assert np.array_equal(res.best.to_vector(), vehicle.baseline_configuration.to_vector())
+    assert res.best_fitness == res.current_fitness
+
+
+def test_the_alarm_rings_at_its_deadline_less_its_reserve_and_on_cancel():
+    from auv_reconfig.core.optimizer import Alarm
+
+    t0 = time.perf_counter()
+    with Alarm(t0 + 0.3, reserve=lambda: 0.2) as alarm:
+        while not alarm.rang:
+            time.sleep(0.005)
+        assert 0.1 <= time.perf_counter() - t0 < 0.2
+    cancel = threading.Event()
+    with Alarm(None, cancel) as alarm:
+        assert not alarm.rang
+        cancel.set()
+        time.sleep(0.1)
+        assert alarm.rang
+    with Alarm() as alarm:  # neither: never rings, no thread
+        time.sleep(0.05)
+        assert not alarm.rang and alarm.due() is None

@@ -31,6 +31,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
 
 # Fast-math without 'nnan'/'ninf': divergence checks must still see NaN and inf.
 JIT = dict(cache=True, nogil=True, fastmath={"contract", "arcp", "nsz", "afn", "reassoc"})
@@ -46,6 +48,34 @@ OUT_ISE, OUT_ENERGY, OUT_SAT, OUT_STATUS, OUT_DONE = 0, 1, 2, 3, 4
 OUT_ISE_ORIGIN, OUT_ISE_BOW, OUT_MAX_ROLL, OUT_MAX_PITCH, OUT_MAX_ERROR = 5, 6, 7, 8, 9
 OUT_FIELDS = 10
 STATUS_COMPLETED, STATUS_DIVERGED, STATUS_TRUNCATED = 0.0, 1.0, 2.0
+# Stopped from outside (a deadline or a cancel): the lane's figures cover ``OUT_DONE``
+# steps only and do not count.
+STATUS_STOPPED = 3.0
+# A lane looks at the stop flag every STOP_EVERY control steps (a power of two): a few
+# ms of a batch on a loaded machine, one load in tens of thousands of lane-step operations.
+STOP_EVERY = 32
+
+
+@intrinsic
+def stop_requested(typingctx, flag):
+    """``flag[0] != 0``, read from memory every time (an atomic load, never hoisted).
+
+    ``flag`` is a one-element int64 array another thread sets while a kernel runs
+    (the kernels release the GIL): a plain load could be moved out of the step loop.
+    """
+    if not (isinstance(flag, types.Array) and flag.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        arr = context.make_array(signature.args[0])(context, builder, args[0])
+        value = builder.load_atomic(arr.data, "monotonic", 8)
+        return builder.icmp_signed("!=", value, value.type(0))
+    return types.boolean(flag), codegen
+
+
+def no_stop():
+    """A stop flag that is never set (for a batch that must run to its end)."""
+    return np.zeros(1, dtype=np.int64)
 
 
 class PlantParams(NamedTuple):
@@ -548,7 +578,7 @@ def body_point_error2(eta, R, ref_p, rp, point):  # noqa: N803
 # -- the whole loop ----------------------------------------------------------------------------
 @nb.njit(**JIT)
 def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_index,  # noqa: C901
-                 log_x, log_u, log_tau_d, log_tau, log_err, log_sat):
+                 log_x, log_u, log_tau_d, log_tau, log_err, log_sat, stop):
     n = lanes.B_alloc.shape[2]
     x = np.empty(12)
     k1 = np.empty(12)
@@ -617,9 +647,13 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
     sat_steps = 0
     diverged = False
     truncated = False
+    stopped = False
     done = 0
     logging = c == log_index
     for s in range(steps):
+        if (s & (STOP_EVERY - 1)) == 0 and stop_requested(stop):
+            stopped = True
+            break
         # What the sensors give the controller: the truth, plus noise when modelled.
         for i in range(12):
             xm[i] = x[i] + noise[s, i] if noisy else x[i]
@@ -687,7 +721,8 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
     out[c, OUT_ENERGY] = energy
     out[c, OUT_SAT] = sat_steps
     out[c, OUT_STATUS] = (STATUS_DIVERGED if diverged else
-                          (STATUS_TRUNCATED if truncated else STATUS_COMPLETED))
+                          (STATUS_TRUNCATED if truncated else
+                           (STATUS_STOPPED if stopped else STATUS_COMPLETED)))
     out[c, OUT_DONE] = done
     out[c, OUT_ISE_ORIGIN] = ise_o
     out[c, OUT_ISE_BOW] = ise_b
@@ -704,7 +739,7 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
 
 @nb.njit(parallel=True, **JIT)
 def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_index, log_x,
-                  log_u, log_tau_d, log_tau, log_err, log_sat):
+                  log_u, log_tau_d, log_tau, log_err, log_sat, stop):
     """Closed-loop rollout of L lanes over one task, in parallel over lanes.
 
     Each lane is a candidate configuration flown on one truth model
@@ -713,7 +748,9 @@ def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_
     efficiencies. ``out[c]`` holds the OUT_* columns (∫e² dt at the tracking
     point, energy J, saturated steps, status, steps done, ∫e² dt at the body
     origin and at the bow, max |roll|, max |pitch| rad, max error m); status
-    0 completed, 1 diverged, 2 stopped once ∫e² dt exceeded ``ise_limit``.
+    0 completed, 1 diverged, 2 stopped once ∫e² dt exceeded ``ise_limit``, 3
+    stopped because ``stop[0]`` (int64, set by another thread: a deadline or a
+    cancel) was seen set; a lane looks at it every ``STOP_EVERY`` steps.
     ``final[c]`` the last (η, ν, T, w). Lane ``log_index`` (−1: none) also
     writes its per-step trace into the ``log_*`` arrays.
     """
@@ -733,4 +770,4 @@ def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_
                      LaneParams(lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0,
                                 lw0),
                      ise_limit, out, final, log_index, log_x, log_u, log_tau_d, log_tau,
-                     log_err, log_sat)
+                     log_err, log_sat, stop)

@@ -26,11 +26,16 @@ aggregate (``settings.OptimizerSettings``: mean + β·worst, or CVaR).
 Algorithms: a real-coded GA (pymoo: tournament selection, SBX crossover,
 polynomial mutation, elitist survival) on J, or NSGA-II on the aggregated
 (f_track, f_energy) with the weighted choice taken from the final front. The
-whole population goes through batched rollouts, in chunks so that a deadline
-or a cancel is honoured within one chunk (about 0.1 s) even mid-generation;
-the search is anytime, warm-started from the current configuration and from
-cached results for the same problem, and deterministic: one seed gives one
-result whatever the number of threads, since every lane is independent.
+whole population goes through batched rollouts, in chunks; a deadline or a
+cancel is honoured inside a batch too: an alarm thread sets a flag the rollout
+kernels look at every ``kernels.STOP_EVERY`` control steps, the lanes it stops
+do not count, and the search answers with the best it has scored (at the
+latest, the configuration in use). The first generation is scored before the
+GA is set up, so a large population costs pymoo's set-up only when there is
+time for a second one. The search is anytime, warm-started from the current
+configuration and from cached results for the same problem, and deterministic
+when it runs to its generations: one seed gives one result whatever the number
+of threads, since every lane is independent.
 """
 
 import hashlib
@@ -76,6 +81,12 @@ LOST_ATTITUDE = math.radians(30.0)
 CHUNK_LANE_STEPS = 400_000
 # Share of a deadline the search leaves to the elite's validation on the corners.
 VALIDATION_SHARE = 0.25
+# The answer's last rollouts (the configuration in use and the chosen one, on the nominal
+# model and on the search's plants) come after the search: the search leaves them
+# TAIL_SAFETY times what they cost at the pace the search's own batches ran at (s per
+# lane-step, which says how loaded the machine is), DEFAULT_PACE until one was measured.
+TAIL_SAFETY = 3.0
+DEFAULT_PACE = 2e-7  # s per lane-step: a quiet core
 
 
 @dataclass(frozen=True)
@@ -182,39 +193,57 @@ class Scorer:
         self.x0 = x0
         self.rollout = Rollout(vehicle, task, kernel=kernel)
         self.evaluations = 0
+        self.pace = None  # s of wall time per lane-step of the last large batch
 
     @property
     def chunk(self):
         """Candidates per evaluation chunk."""
         return max(1, CHUNK_LANE_STEPS // max(1, self.ensemble.size * self.rollout.steps))
 
-    def _run(self, x, ensemble, ise_limit=np.inf):
-        return self.rollout.run(x, x0=self.x0, ise_limit=ise_limit, ensemble=ensemble,
-                                health=self.health)
+    def _run(self, x, ensemble, ise_limit=np.inf, stop=None):
+        t0 = time.perf_counter()
+        r = self.rollout.run(x, x0=self.x0, ise_limit=ise_limit, ensemble=ensemble,
+                             health=self.health, stop=stop)
+        if len(r.stopped) >= 16:  # a stopped lane's steps were paid for too
+            self.pace = (time.perf_counter() - t0) / max(1.0, float(r.steps_done.sum()))
+        return r
 
-    def objectives(self, x, ise_limit=np.inf, deadline=None, cancel=None):
+    def tail(self, rows=1):
+        """Wall s to leave for the answer's last rollouts of ``rows`` rows (see TAIL_SAFETY)."""
+        pace = DEFAULT_PACE if self.pace is None else self.pace
+        return TAIL_SAFETY * pace * rows * (self.ensemble.size + 1) * self.rollout.steps
+
+    def objectives(self, x, ise_limit=np.inf, alarm=None):
         """(f_track, f_energy, J, result, done) for genome rows ``x`` over the ensemble.
 
-        Arrays are per candidate (the ensemble aggregate); ``result`` is the
-        lanes' BatchResult of the evaluated candidates; ``done`` how many
-        candidates were evaluated: fewer than ``len(x)`` when ``deadline``
-        (``time.perf_counter`` value) passed or ``cancel`` was set between chunks.
-        Candidates stopped at ``ise_limit`` are scored with the ISE they had
-        gathered over the whole task's duration (a lower bound of their RMS, so
-        they are never flattered) and their energy extrapolated.
+        Arrays are per candidate (the ensemble aggregate) of the rows ``done``
+        (indices into ``x``, in order) that were evaluated whole: all of them,
+        unless ``alarm`` (an :class:`Alarm`) rang — between chunks or inside one,
+        where the candidates with a lane it stopped do not count. ``result`` is
+        the lanes' BatchResult of those rows. Candidates stopped at ``ise_limit``
+        are scored with the ISE they had gathered over the whole task's duration
+        (a lower bound of their RMS, so they are never flattered) and their energy
+        extrapolated.
         """
         x = np.atleast_2d(x)
-        parts = []
-        done = 0
-        while done < x.shape[0]:
-            if done and ((deadline is not None and time.perf_counter() >= deadline)
-                         or (cancel is not None and cancel.is_set())):
-                break
-            chunk = x[done:done + self.chunk]
-            parts.append(self._run(chunk, self.ensemble, ise_limit))
-            done += chunk.shape[0]
+        stop = None if alarm is None else alarm.flag
+        parts, done = [], []
+        at = 0
+        while at < x.shape[0] and not (alarm is not None and alarm.rang):
+            chunk = x[at:at + self.chunk]
+            r = self._run(chunk, self.ensemble, ise_limit, stop)
+            whole = np.flatnonzero(~r.grid(r.stopped).any(axis=1))
+            if len(whole) < chunk.shape[0]:
+                r = _take(r, whole)
+            parts.append(r)
+            done.append(at + whole)
+            at += chunk.shape[0]
+        done = np.concatenate(done) if done else np.zeros(0, dtype=int)
+        self.evaluations += len(done)
+        if not len(done):
+            empty = np.zeros(0)
+            return empty, empty, empty, None, done
         r = _concat(parts)
-        self.evaluations += done
         f_track, f_energy, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
         s = self.settings
         agg = [aggregate(r.grid(v), s) for v in (f_track, f_energy, total)]
@@ -242,26 +271,32 @@ class Scorer:
                         rms_bow=float(g(r.rms_bow)[i].mean()), lost=bool(np.any(g(lost)[i])))
                 for i in range(x.shape[0])]
 
-    def judge(self, x, ensemble, deadline=None, cancel=None, least=1):
+    def judge(self, x, ensemble, alarm=None, first=1):
         """Objective J of genome rows ``x`` over ``ensemble``, in chunks, first rows first.
 
         Returns (J (len(x),), done): rows past ``done`` were not judged (J inf)
-        because ``deadline`` passed or ``cancel`` was set; the first ``least``
-        rows are judged whatever the time.
+        because ``alarm`` rang (between chunks, or inside one: a row with a lane
+        it stopped is not judged, nor any after it). The first chunk holds at
+        least ``first`` rows, so that they are judged together or not at all.
         """
         x = np.atleast_2d(x)
         out = np.full(x.shape[0], np.inf)
         step = max(1, CHUNK_LANE_STEPS // max(1, ensemble.size * self.rollout.steps))
         done = 0
+        stop = None if alarm is None else alarm.flag
         while done < x.shape[0]:
-            if done >= least and ((deadline is not None and time.perf_counter() >= deadline)
-                                  or (cancel is not None and cancel.is_set())):
+            if alarm is not None and alarm.rang:
                 break
-            chunk = x[done:done + (step if done >= least else max(step, least - done))]
-            r = self._run(chunk, ensemble)
+            chunk = x[done:done + (step if done else max(step, first))]
+            r = self._run(chunk, ensemble, stop=stop)
             _, _, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
-            out[done:done + chunk.shape[0]] = aggregate(r.grid(total), self.settings)
-            done += chunk.shape[0]
+            score = aggregate(r.grid(total), self.settings)
+            stopped = np.flatnonzero(r.grid(r.stopped).any(axis=1))
+            whole = stopped[0] if len(stopped) else chunk.shape[0]
+            out[done:done + whole] = score[:whole]
+            done += whole
+            if whole < chunk.shape[0]:
+                break
         self.evaluations += done
         return out, done
 
@@ -283,16 +318,82 @@ class Scorer:
             for i in range(x.shape[0])]
 
 
+_LANE_FIELDS = ("ise", "rms", "energy", "saturation", "diverged", "truncated", "steps_done",
+                "final", "rms_origin", "rms_bow", "max_roll", "max_pitch", "max_error",
+                "stopped")
+
+
 def _concat(parts):
     """One BatchResult of several (lanes one after the other)."""
     if len(parts) == 1:
         return parts[0]
     first = parts[0]
-    fields = {}
-    for name in ("ise", "rms", "energy", "saturation", "diverged", "truncated", "steps_done",
-                 "final", "rms_origin", "rms_bow", "max_roll", "max_pitch", "max_error"):
-        fields[name] = np.concatenate([getattr(p, name) for p in parts])
+    fields = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _LANE_FIELDS}
     return type(first)(duration=first.duration, members=first.members, **fields)
+
+
+def _take(r, rows):
+    """The BatchResult of candidates ``rows`` of ``r`` (every member's lane of each)."""
+    lanes = (np.asarray(rows)[:, None] * r.members + np.arange(r.members)).ravel()
+    fields = {name: getattr(r, name)[lanes] for name in _LANE_FIELDS}
+    return type(r)(duration=r.duration, members=r.members, **fields)
+
+
+class Alarm:
+    """The stop flag of a search's rollouts: set at ``deadline`` or once ``cancel`` is set.
+
+    A thread watches the clock (``time.perf_counter``) and the cancel event while the
+    kernels run (they release the GIL) and sets ``flag[0]``; the kernels look at it
+    every ``kernels.STOP_EVERY`` steps. ``reserve()`` (s), when given, is asked at every
+    look and moves the deadline earlier by what it says (the time the work after the
+    alarm needs). Use as a context manager; ``deadline`` None and ``cancel`` None give a
+    flag that is never set and no thread.
+    """
+
+    POLL = 0.01  # s between looks at the clock and the cancel event
+
+    def __init__(self, deadline=None, cancel=None, reserve=None):
+        self.flag = np.zeros(1, dtype=np.int64)
+        self._deadline = deadline
+        self._reserve = reserve
+        self._cancel = cancel
+        self._done = threading.Event()
+        self._thread = None
+
+    def __enter__(self):
+        if self._deadline is not None or self._cancel is not None:
+            self._thread = threading.Thread(target=self._watch, name="search-alarm",
+                                            daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join()
+        return False
+
+    @property
+    def rang(self):
+        """True once the flag is set (the deadline passed or the search was cancelled)."""
+        return bool(self.flag[0])
+
+    def due(self):
+        """The deadline now (``time.perf_counter`` value, the reserve taken off), or None."""
+        if self._deadline is None:
+            return None
+        return self._deadline - (self._reserve() if self._reserve is not None else 0.0)
+
+    def _watch(self):
+        while not self._done.is_set():
+            due = self.due()
+            if (self._cancel is not None and self._cancel.is_set()) or (
+                    due is not None and time.perf_counter() >= due):
+                self.flag[0] = 1
+                return
+            wait = self.POLL if due is None else min(self.POLL,
+                                                     max(0.0, due - time.perf_counter()))
+            self._done.wait(wait)
 
 
 def evaluate(vehicle, task, configs, settings=None, ensemble=None, health=None):
@@ -481,6 +582,11 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
                 generations_done=hit["generations"], evaluations=hit["evaluations"],
                 wall_time=time.perf_counter() - t0, cached=True, stopped_by="cache",
                 best_ensemble=best_ens, current_ensemble=current_ens)
+    # The answer is never worse than the configuration in use: its figures first, inside
+    # the deadline, so that after the search only a better one has to be flown again.
+    (current_fit,), (current_ens,) = scorer.fitness(start[None]), scorer.ensemble_fitness(
+        start[None])
+    search_members = scorer.ensemble
     dim = int(space.free.sum())
     seeds = [start] + (cache.warm_starts(problem_key) if cache is not None else [])
     z_seed = space.reduce(np.array(seeds))[: settings.population]
@@ -489,7 +595,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
              if settings.population > len(z_seed) else None)
     z0 = z_seed if z_lhs is None else np.vstack([z_seed, z_lhs])
     problem = _problem(dim, space, n_obj=2 if settings.algorithm == "nsga2" else 1)
-    algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+    algorithm = None  # set up once the first generation (z0) is scored
     # Scenario augmentation: halfway, the worst corners of the block for the best so far
     # join the ensemble and the search goes on from its population on the wider set.
     augment_at = (int(round(settings.generations * settings.augment_at))
@@ -504,67 +610,79 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     gen_times = []
     generation = 0
     ise_limit = np.inf
-    while generation < settings.generations:
-        if generation == augment_at and best_z is not None:
-            worst = _worst_corners(scorer, space.full(best_z[None]), vehicle,
-                                   settings.adversarial)
-            scorer.ensemble = Ensemble.of((*scorer.ensemble.members, *worst),
-                                          scorer.ensemble.noise)
-            # The objective changed: earlier scores are on the smaller set; start again
-            # from the current population, and judge the answer on this phase alone.
-            algorithm = _algorithm(settings, problem, algorithm.pop.get("X"),
-                                   settings.seed + 1, settings.generations - generation)
-            earlier = list(_elite(np.vstack(archive_z), np.vstack(archive_f)[:, 2],
-                                  settings.elite))
-            archive_z, archive_f = [], []
-            best_so_far, best_z, ise_limit = None, None, np.inf
-        tg = time.perf_counter()
-        pop = algorithm.ask()
-        z = pop.get("X")
-        f_track, f_energy, total, r, done = scorer.objectives(space.full(z), ise_limit,
-                                                              search_deadline, cancel)
-        if done < len(z):
-            # Interrupted inside the generation: keep what was scored, tell pymoo nothing.
-            if done:
-                archive_z.append(z[:done])
-                archive_f.append(np.c_[f_track, f_energy, total,
-                                       r.grid(r.rms).mean(axis=1),
-                                       r.grid(r.energy).mean(axis=1)])
-            stopped_by = "cancel" if cancel is not None and cancel.is_set() else "deadline"
-            break
-        objectives = np.c_[f_track, f_energy] if settings.algorithm == "nsga2" else total[:, None]
-        Evaluator().eval(StaticProblem(problem, F=objectives), pop)
-        algorithm.tell(infills=pop)
-        rms = r.grid(r.rms).mean(axis=1)
-        archive_z.append(z)
-        archive_f.append(np.c_[f_track, f_energy, total, rms, r.grid(r.energy).mean(axis=1)])
-        i = int(np.argmin(total))
-        if best_so_far is None or total[i] < best_so_far.objective:
-            best_z = z[i].copy()
-            g = r.grid
-            best_so_far = Fitness(ise=float(g(r.ise)[i].mean()), rms=float(rms[i]),
-                                  energy=float(g(r.energy)[i].mean()),
-                                  saturation=float(g(r.saturation)[i].mean()),
-                                  objective=float(total[i]),
-                                  diverged=bool(np.any(g(r.diverged)[i])),
-                                  f_track=float(f_track[i]), f_energy=float(f_energy[i]))
-            if not best_so_far.diverged:
-                worst = float(g(r.rms)[i].max())
-                ise_limit = ((TRUNCATE_FACTOR * max(worst, RMS_SCALE)) ** 2
-                             * scorer.rollout.steps * task.dt)
-        generation += 1
-        history.append(best_so_far.objective)
-        if progress is not None:
-            progress(generation, settings.generations, scorer.evaluations, best_so_far)
-        gen_times.append(time.perf_counter() - tg)
-        if cancel is not None and cancel.is_set():
-            stopped_by = "cancel"
-            break
-        # Anytime: stop when the next generation would overrun the deadline.
-        if (search_deadline is not None and generation < settings.generations
-                and time.perf_counter() + float(np.median(gen_times)) > search_deadline):
-            stopped_by = "deadline"
-            break
+    with Alarm(search_deadline, cancel, reserve=scorer.tail) as alarm:
+        while generation < settings.generations:
+            if generation == augment_at and best_z is not None:
+                worst = _worst_corners(scorer, space.full(best_z[None]), vehicle,
+                                       settings.adversarial)
+                scorer.ensemble = Ensemble.of((*scorer.ensemble.members, *worst),
+                                              scorer.ensemble.noise)
+                # The objective changed: earlier scores are on the smaller set; start again
+                # from the current population, and judge the answer on this phase alone.
+                algorithm = _algorithm(settings, problem, algorithm.pop.get("X"),
+                                       settings.seed + 1, settings.generations - generation)
+                earlier = list(_elite(np.vstack(archive_z), np.vstack(archive_f)[:, 2],
+                                      settings.elite))
+                archive_z, archive_f = [], []
+                best_so_far, best_z, ise_limit = None, None, np.inf
+            tg = time.perf_counter()
+            if algorithm is None:
+                z = z0  # the first generation, scored before pymoo is set up (module docstring)
+            else:
+                pop = algorithm.ask()
+                z = pop.get("X")
+            f_track, f_energy, total, r, done = scorer.objectives(space.full(z), ise_limit, alarm)
+            if len(done) < len(z):
+                # Interrupted inside the generation: keep what was scored, tell pymoo nothing.
+                if len(done):
+                    archive_z.append(z[done])
+                    archive_f.append(np.c_[f_track, f_energy, total,
+                                           r.grid(r.rms).mean(axis=1),
+                                           r.grid(r.energy).mean(axis=1)])
+                stopped_by = "cancel" if cancel is not None and cancel.is_set() else "deadline"
+                break
+            objectives = (np.c_[f_track, f_energy] if settings.algorithm == "nsga2"
+                          else total[:, None])
+            if algorithm is None:
+                algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+                pop = algorithm.ask()
+                # pymoo's first population is z0 without exact duplicates: z0's scores, picked.
+                first = {}
+                for i, row in enumerate(z0):
+                    first.setdefault(row.tobytes(), i)
+                objectives = objectives[[first[row.tobytes()] for row in pop.get("X")]]
+            Evaluator().eval(StaticProblem(problem, F=objectives), pop)
+            algorithm.tell(infills=pop)
+            rms = r.grid(r.rms).mean(axis=1)
+            archive_z.append(z)
+            archive_f.append(np.c_[f_track, f_energy, total, rms, r.grid(r.energy).mean(axis=1)])
+            i = int(np.argmin(total))
+            if best_so_far is None or total[i] < best_so_far.objective:
+                best_z = z[i].copy()
+                g = r.grid
+                best_so_far = Fitness(ise=float(g(r.ise)[i].mean()), rms=float(rms[i]),
+                                      energy=float(g(r.energy)[i].mean()),
+                                      saturation=float(g(r.saturation)[i].mean()),
+                                      objective=float(total[i]),
+                                      diverged=bool(np.any(g(r.diverged)[i])),
+                                      f_track=float(f_track[i]), f_energy=float(f_energy[i]))
+                if not best_so_far.diverged:
+                    worst = float(g(r.rms)[i].max())
+                    ise_limit = ((TRUNCATE_FACTOR * max(worst, RMS_SCALE)) ** 2
+                                 * scorer.rollout.steps * task.dt)
+            generation += 1
+            history.append(best_so_far.objective)
+            if progress is not None:
+                progress(generation, settings.generations, scorer.evaluations, best_so_far)
+            gen_times.append(time.perf_counter() - tg)
+            if cancel is not None and cancel.is_set():
+                stopped_by = "cancel"
+                break
+            # Anytime: stop when the next generation would overrun the deadline.
+            if (search_deadline is not None and generation < settings.generations
+                    and time.perf_counter() + float(np.median(gen_times)) > alarm.due()):
+                stopped_by = "deadline"
+                break
 
     rows = [start]
     if archive_z:
@@ -585,23 +703,27 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     wide = None
     if validating(settings, vehicle) and len(rows) > 2:
         # The elite (best first) on the search's plants plus every corner, in chunks: at
-        # the deadline the answer is chosen among the rows judged so far (at least the
-        # configuration in use and the search's best).
+        # the deadline the answer is chosen among the rows judged so far. When not even
+        # the configuration in use and the search's best could be judged in time, the
+        # choice is made on the search's own plants (below).
         judge = Ensemble.of((*scorer.ensemble.members,
                              *corners(vehicle.uncertainty, vehicle.thrusters.n)),
                             scorer.ensemble.noise)
-        wide, done = scorer.judge(rows, judge, deadline, cancel, least=2)
-        keep = [0, 1 + int(np.argmin(wide[1:done]))]
-        rows, wide = rows[keep], wide[keep]
-    ens = scorer.ensemble_fitness(rows)
-    nom = scorer.fitness(rows)
-    current_ens, current_fit = ens[0], nom[0]
+        with Alarm(deadline, cancel, reserve=scorer.tail) as late:
+            wide, done = scorer.judge(rows, judge, late, first=2)
+        if done >= 2:
+            keep = [0, 1 + int(np.argmin(wide[1:done]))]
+            rows, wide = rows[keep], wide[keep]
+        else:
+            rows, wide = rows[:2], None
+    if scorer.ensemble is not search_members:  # augmented: the same plants for both
+        (current_ens,) = scorer.ensemble_fitness(start[None])
     best_x, best_ens, best_fit = start.copy(), current_ens, current_fit
-    better = ens[1].objective < current_ens.objective if len(rows) > 1 else False
-    if wide is not None:
-        better = wide[1] < wide[0]
-    if better:
-        best_x, best_ens, best_fit = rows[1], ens[1], nom[1]
+    if len(rows) > 1 and (wide is None or wide[1] < wide[0]):
+        (ens,) = scorer.ensemble_fitness(rows[1:2])
+        if wide is not None or ens.objective < current_ens.objective:
+            (nom,) = scorer.fitness(rows[1:2])
+            best_x, best_ens, best_fit = rows[1], ens, nom
     # Otherwise the answer is what is flying now: never worse than that.
     best = PropulsionConfig.from_vector(best_x, n, name=f"optimised_{task.name}")
     result = OptimizationResult(

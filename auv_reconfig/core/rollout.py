@@ -101,6 +101,7 @@ class BatchResult:
     max_pitch: np.ndarray = None  # rad
     max_error: np.ndarray = None  # m
     members: int = 1
+    stopped: np.ndarray = None  # stopped from outside (deadline, cancel): do not count
 
     def grid(self, values):
         """``values`` (L,) as (P, K): one row per candidate, one column per ensemble member."""
@@ -203,7 +204,7 @@ class Rollout:
         return hit[1]
 
     def run(self, configs, x0=None, log_index=-1, ise_limit=np.inf, ensemble=None,
-            health=None, known_health=None, thrust0=None, w0=None):
+            health=None, known_health=None, thrust0=None, w0=None, stop=None):
         """Simulate candidates (configurations or genome rows) on every ensemble member.
 
         ``x0`` (12,) or (P, 12) is the initial (η, ν); by default each candidate
@@ -211,7 +212,9 @@ class Rollout:
         thrusters' true health, ``known_health`` what the allocator assumes
         (default: the truth). A lane whose ∫e² dt passes ``ise_limit`` is stopped
         there (``truncated``). With ``log_index`` >= 0 that lane's trace is
-        returned (``Trace``) instead of the batch result.
+        returned (``Trace``) instead of the batch result. ``stop`` (int64 (1,)) is a
+        flag another thread may set while the batch runs (a deadline, a cancel): the
+        lanes then end within ``kernels.STOP_EVERY`` steps, marked ``stopped``.
         """
         n = self.vehicle.thrusters.n
         x = genome_matrix(configs, n)
@@ -231,6 +234,7 @@ class Rollout:
         s = self.steps if log_index >= 0 else 1
         logs = (np.zeros((s, 12 + n)), np.zeros((s, n)), np.zeros((s, 6)), np.zeros((s, 6)),
                 np.zeros((s, 6)), np.zeros(s, dtype=np.bool_))
+        stop = kernels.no_stop() if stop is None else stop
         threads = numba.get_num_threads()
         if not self.parallel:
             numba.set_num_threads(1)
@@ -239,10 +243,10 @@ class Rollout:
                 from . import vkernels
 
                 vkernels.rollout_lanes(self.ref, self.nominal, self.ctrl, truth, lanes,
-                                       float(ise_limit), out, final)
+                                       float(ise_limit), out, final, stop=stop)
             else:
                 kernels.rollout_batch(self.ref, self.nominal, self.ctrl, truth, lanes,
-                                      float(ise_limit), out, final, log_index, *logs)
+                                      float(ise_limit), out, final, log_index, *logs, stop)
         finally:
             numba.set_num_threads(threads)
         result = self._result(out, final, ensemble.size)
@@ -270,6 +274,7 @@ class Rollout:
             max_pitch=out[:, kernels.OUT_MAX_PITCH].copy(),
             max_error=out[:, kernels.OUT_MAX_ERROR].copy(),
             members=members,
+            stopped=status == kernels.STATUS_STOPPED,
         )
 
     def _trace(self, result, logs, c):

@@ -84,6 +84,10 @@ from .kernels import (
     OUT_MAX_ROLL,
     OUT_SAT,
     STATUS_COMPLETED,
+    STATUS_STOPPED,
+    STOP_EVERY,
+    no_stop,
+    stop_requested,
 )
 from .kernels import OUT_DONE as _OUT_DONE
 from .kernels import OUT_ENERGY as _OUT_ENERGY
@@ -857,7 +861,7 @@ PROF_FIELDS = 8
 
 # -- one block over the whole task -------------------------------------------------------------
 @nb.njit(**JIT)
-def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
+def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof, stop):  # noqa: C901
     n = len(nt)
     umin, _, _, t0, _, _, _, _, rt, ru, _, rst, _, _, _, _, end = _nrows(n)
     S = np.empty(end)  # noqa: N806
@@ -888,7 +892,13 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
     dt = S[C_DT]
     eh = S[C_EH]
     c0 = c1 = 0
+    status = STATUS_COMPLETED
+    done = float(steps)
     for s in range(steps):
+        if (s & (STOP_EVERY - 1)) == 0 and stop_requested(stop):
+            status = STATUS_STOPPED  # a deadline or a cancel: these lanes do not count
+            done = float(s)
+            break
         if timed:
             c0 = _cycles()
         for k in range(18):
@@ -953,11 +963,11 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
     for b in range(W):
         c = blk * W + b
         if S[b + DONE] == 0.0 and c < lanes:
-            _emit(S, b, c, n, rt, STATUS_COMPLETED, float(steps), out, final)
+            _emit(S, b, c, n, rt, status, done, out, final)
 
 
 @nb.njit(parallel=True, **JIT)
-def _run(nt, lp, sh, ref, noise, out, final, prof):
+def _run(nt, lp, sh, ref, noise, out, final, prof, stop):
     """All blocks of a call, in parallel over blocks."""
     # cos ψ_d, sin ψ_d of every step (libm, as the scalar kernel), once for all blocks.
     yaw = np.empty((ref.shape[0], 2))
@@ -965,7 +975,7 @@ def _run(nt, lp, sh, ref, noise, out, final, prof):
         yaw[s, 0] = math.cos(ref[s, 5])
         yaw[s, 1] = math.sin(ref[s, 5])
     for blk in nb.prange(lp.shape[0]):
-        _block(np.int64(blk), nt, lp, sh, ref, yaw, noise, out, final, prof)
+        _block(np.int64(blk), nt, lp, sh, ref, yaw, noise, out, final, prof, stop)
 
 
 # -- the call ------------------------------------------------------------------------------------
@@ -1031,7 +1041,8 @@ def pack_lanes(task, nominal, ctrl, truth, lanes, ise_limit):
     return lp, sh, ref, noise
 
 
-def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof=None):
+def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof=None,
+                  stop=None):
     """Closed-loop rollout of L lanes over one task: ``kernels.rollout_batch`` without a trace.
 
     Same packs and same results: ``out[c]`` the OUT_* columns, ``final[c]`` the
@@ -1039,6 +1050,9 @@ def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof
     ``prof`` (PROF_FIELDS,), when given, gets the call's stage profile added: cycle-counter
     ticks spent in each stage (summed over blocks and threads), the lane-steps that were
     outside the bounds and the active-set iterations run (summed over blocks).
+    ``stop`` (int64 (1,)), when given, is the flag another thread sets to stop the call
+    (a deadline or a cancel): the blocks look at it every ``STOP_EVERY`` steps, and the
+    lanes it stopped end with status ``STATUS_STOPPED``.
     """
     n = lanes.B_alloc.shape[2]
     count = lanes.B_alloc.shape[0]
@@ -1048,7 +1062,7 @@ def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof
     o = np.zeros((count, OUT_FIELDS))
     f = np.zeros((count, 12 + n + 6))
     timed = np.zeros((lp.shape[0] if prof is not None else 0, PROF_FIELDS))
-    _run((0,) * n, lp, sh, ref, noise, o, f, timed)
+    _run((0,) * n, lp, sh, ref, noise, o, f, timed, no_stop() if stop is None else stop)
     if prof is not None:
         prof += timed.sum(axis=0)
     out[:count] = o

@@ -187,7 +187,8 @@ def test_bad_parameters_give_one_line_and_status_2(tmp_path, ros_env):
     rec = start_recorder(ros_env, tmp_path / 'b', 'mission_file:=/nonexistent/m.yaml')
     out, err = rec.communicate(timeout=30)
     assert rec.returncode == 2
-    assert "mission_file '/nonexistent/m.yaml'" in err and 'Traceback' not in err
+    assert err.strip() == ('recorder: mission_file: /nonexistent/m.yaml: cannot be read (No '
+                           'such file or directory)'), err
     (tmp_path / 'full').mkdir()
     (tmp_path / 'full' / 'x').write_text('x')
     rec = start_recorder(ros_env, tmp_path / 'full')

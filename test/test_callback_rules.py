@@ -12,9 +12,10 @@ Checked on every module of the package, parsed with ``ast``:
 
 * no code reaches a future's done callbacks but ``SuiteNode.when_done``
   (``ros/node.py``), which keeps what a callback raises out of the executor;
-* no logger method is chosen at run time (``a.info if c else a.warn``,
-  ``getattr(logger, level)``, ``logger.log(msg, severity)``): one call site, one
-  severity;
+* no logger method is chosen at run time: a severity method is only ever called,
+  never stored (``a.info if c else a.warn``, ``{0: a.info, 3: a.warn}[s]``), nor
+  looked up (``getattr(logger, level)``), nor given as an argument
+  (``logger.log(msg, severity)``): one call site, one severity;
 * the checker flags each of those forms, so the rules cannot pass by looking at nothing.
 """
 
@@ -40,10 +41,12 @@ def _mentions_logger(node):
 def violations(source, filename='<source>', when_done_home=False):
     """Rule breaks in Python ``source``: list of (line, description)."""
     found = []
-    for node in ast.walk(ast.parse(source, filename=filename)):
-        if isinstance(node, ast.IfExp) and _is_severity(node.body) and _is_severity(node.orelse):
-            found.append((node.lineno, 'logger method chosen at run time (one call site, '
-                          'two severities)'))
+    tree = ast.parse(source, filename=filename)
+    called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
+    for node in ast.walk(tree):
+        if _is_severity(node) and id(node) not in called and _mentions_logger(node.value):
+            found.append((node.lineno, 'logger method stored, not called (one call site, '
+                          'several severities)'))
         if not isinstance(node, ast.Call):
             continue
         func = node.func
@@ -79,6 +82,7 @@ def test_no_callback_can_raise_into_the_executor(path):
 @pytest.mark.parametrize('source', [
     'level = self.get_logger().info if ok else self.get_logger().warn\nlevel("x")',
     'log = logger.info if ok else logger.error',
+    'log = {0: self.get_logger().info, 3: self.get_logger().warn}.get(code)',
     'getattr(self.get_logger(), "warn")("x")',
     'self.get_logger().log("x", severity)',
     'future.add_done_callback(self._on_answer)',

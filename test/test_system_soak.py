@@ -8,19 +8,19 @@ Real processes over DDS (loopback), through ``auv-reconfig mission``. Each of
 * a fault injected by hand during the transit (``outside_client.py``: the bow
   vertical dead, through ``/auv/simulator/inject_fault``),
 * another client calling ``/auv/optimizer/reconfigure`` again and again with a
-  pause between calls, so that the supervisor's own requests (first task,
-  look-ahead, re-optimisation after each fault) are sometimes answered and
-  sometimes refused ``busy``.
+  pause between calls, so that the supervisor's own requests (refinements at the
+  task changes and after each fault) often find the optimizer searching for it
+  (and preempt that search).
 
 The supervisor used to die here with ``Fatal Python error: Segmentation fault`` in
 ``spin_once`` (3 of 4 missions): a look-ahead answered after one refused made a done
 callback raise, which rclpy 7.1.6's EventsExecutor turns into SIGSEGV (see
 ``test_nodes_executor.py``). Required now: 0 crashes in ``SOAK_MISSIONS`` missions —
-every mission ends the way a mission ends (0 done, 1 failed: two broken thrusters
-may well fail the tracking bound), with its results written, no node dead, and no
-segmentation fault, fatal error or traceback in any log. Over the soak the
-supervisor must have met both a busy optimizer and a look-ahead answer, so the
-sequence that crashed it was flown.
+every mission ends the way a mission ends (0 complete, 1 failed, 3 degraded: two
+broken thrusters may well fail or degrade the tracking), with its results written, no
+node dead, and no segmentation fault, fatal error or traceback in any log. Over the
+soak the supervisor must have asked for refinements and met a busy optimizer (a
+preemption in the optimizer's log), and both faults must have been detected.
 """
 
 import signal
@@ -68,7 +68,7 @@ def _fly_one(directory, env, procs):
 @pytest.mark.timeout(SOAK_MISSIONS * 240)
 def test_no_crash_in_a_soak_of_missions_with_faults_and_a_busy_optimizer(tmp_path, ros_env,
                                                                         procs):
-    supervisor_logs = []
+    supervisor_logs, optimizer_logs = [], []
     for i in range(SOAK_MISSIONS):
         directory = tmp_path / f'mission_{i}'
         directory.mkdir()
@@ -78,7 +78,7 @@ def test_no_crash_in_a_soak_of_missions_with_faults_and_a_busy_optimizer(tmp_pat
         crashed = {log.stem: mark for log in (run.run_dir / 'logs').glob('*.log')
                    for mark in CRASH_MARKS if mark in log.read_text(errors='replace')}
         assert not crashed, (what, crashed, run.stdout)
-        assert run.returncode in (0, 1), (what, run.stdout)
+        assert run.returncode in (0, 1, 3), (what, run.stdout)
         assert 'exited with status -' not in run.stdout, (what, run.stdout)
         events = [(e['node'], e['event']) for e in run.json('summary.json')['node_events']]
         assert not [e for e in events if e[1] == 'died'], (what, events)
@@ -87,10 +87,8 @@ def test_no_crash_in_a_soak_of_missions_with_faults_and_a_busy_optimizer(tmp_pat
         assert 'injected bow_vertical dead' in client, (what, client)
         assert 'success=True' in client, (what, client)  # the user's calls were answered
         supervisor_logs.append(run.log('supervisor'))
+        optimizer_logs.append(run.log('optimizer'))
+        assert 'thruster health changed' in supervisor_logs[-1], what
         assert not leftovers(run.run_dir), what
-    flown = '\n'.join(supervisor_logs)
-    assert 'optimizer refused: busy' in flown
-    lookahead = [line for line in flown.splitlines() if ']: look-ahead for ' in line]
-    assert any(line.startswith('[INFO]') for line in lookahead), lookahead  # answered
-    assert any(line.startswith('[WARN]') for line in lookahead), lookahead  # refused
-    assert 'thruster health changed' in flown
+    assert 'asking for a refinement of' in '\n'.join(supervisor_logs)
+    assert 'preempts the search for' in '\n'.join(optimizer_logs)

@@ -1,4 +1,10 @@
-"""Optimizer node: serves ``~/reconfigure`` with the GA of ``core.optimizer``.
+"""Optimizer node: serves ``~/reconfigure``, the live refinement of ``core.refinement``.
+
+A request names the configuration to refine (a mission's plan entry, or what
+flies): the GA of ``core.optimizer`` searches from it at the request's
+``search_rate_hz``, then the baseline and the search's best are scored at the
+task's own rate on the same plants, and the answer is the refinement only when
+it wins there (``improved``), else the baseline: never worse than what was given.
 
 The service callback runs in its own reentrant callback group on a
 ``MultiThreadedExecutor``, so while the GA works (compiled rollouts that release
@@ -17,14 +23,18 @@ request is validated before any work (task fields through the mission loader's
 rules, thruster count and angle bounds of ``current`` against this node's
 vehicle, the vehicle name, the budget through ``settings.BUDGET_LIMITS``); a
 bad one gets ``success = false`` and a message naming the field. An answer
-whose best configuration diverges or loses control on the nominal model is
-``success = false`` too, with the reason.
+whose configuration diverges on the nominal model is ``success = false`` too,
+with the reason.
 
-Busy policy: one optimisation at a time. A request arriving while one runs is
-refused at once (``success = false``, ``message = 'busy: optimising <task>
-since <UTC time> (<s> s)'``) rather than queued: the client decides itself
-whether to wait, cancel (``~/cancel``, std_srvs/Trigger: the running search
-returns its best so far within one evaluation chunk) or go on. Progress
+Busy policy: one optimisation at a time. The mission's own requests
+(``priority`` 1, the supervisor's) are never locked out: one that finds a
+lower-priority search running stops it (that caller gets its best so far at
+once, stopped by ``preempted``) and is served. Any other request arriving while
+one runs is refused at once (``success = false``, ``message = 'busy: optimising
+<task> since <UTC time> (<s> s)'``) rather than queued: the client decides
+itself whether to wait, cancel (``~/cancel``, std_srvs/Trigger: the running
+search returns its best so far within one evaluation chunk) or go on. (Queued
+behind a user's call instead, a mission's refinement could miss its task.) Progress
 (``~/progress``) is published after every generation.
 """
 
@@ -40,6 +50,7 @@ from rclpy.executors import MultiThreadedExecutor
 from std_srvs.srv import Trigger
 
 from auv_reconfig.core import optimizer as core_optimizer
+from auv_reconfig.core.refinement import refine
 from auv_reconfig.core.settings import (
     AGGREGATES,
     ALGORITHMS,
@@ -105,6 +116,7 @@ PARAMS = [
     Param('cache', True, 'reuse earlier results for the same vehicle, task and budget'),
 ]
 _SETTINGS = ('algorithm', 'w_track', 'w_energy', 'aggregate', 'sampling', 'validate')
+PREEMPT_WAIT = 5.0  # s a mission request waits for a preempted search to answer
 
 
 class OptimizerNode(SuiteNode):
@@ -120,7 +132,8 @@ class OptimizerNode(SuiteNode):
         self.nice = os.nice(max(0, int(p['nice']) - os.nice(0)))
         self.cache = core_optimizer.ResultCache() if p['cache'] else None
         self._lock = threading.Lock()
-        self._busy = None  # (task name, UTC start, monotonic start)
+        self._busy = None  # (task name, UTC start, monotonic start, priority)
+        self._preempted = False  # the running search was stopped for a mission request
         self._cancel = threading.Event()
         self._warm_up()
         self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
@@ -165,7 +178,7 @@ class OptimizerNode(SuiteNode):
 
     # -- service -------------------------------------------------------------------
     def _validate(self, request):
-        """(task, config, settings, health, x0) of a request; ValueError naming the field."""
+        """(task, config, settings, health, x0, search rate); ValueError naming the field."""
         if request.vehicle and request.vehicle != self.vehicle.name:
             raise ValueError(f'vehicle: this optimizer simulates {self.vehicle.name!r}, got '
                              f'{request.vehicle!r}')
@@ -190,7 +203,11 @@ class OptimizerNode(SuiteNode):
             ensemble=int(request.ensemble) or int(p['ensemble']),
             beta=float(request.beta) or float(p['beta']),
             **{k: p[k] for k in _SETTINGS})
-        return task, current, settings, health, (x0 or None)
+        rate = float(request.search_rate_hz)
+        if rate and not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
+            raise ValueError(f'search_rate_hz: must be 0 (the task\'s rate) or in [1, 1000] Hz, '
+                             f'got {rate}')
+        return task, current, settings, health, (x0 or None), rate
 
     def _on_cancel(self, request, response):
         busy = self._busy
@@ -204,20 +221,34 @@ class OptimizerNode(SuiteNode):
         return response
 
     def _on_request(self, request, response):
+        priority = int(request.priority)
         if not self._lock.acquire(blocking=False):
-            # The holder may not have written _busy yet (or has just cleared it).
-            name, since, t0 = self._busy or ('another task', 'just now', time.monotonic())
-            response.success = False
-            response.message = (f'busy: optimising {name} since {since} '
-                                f'({time.monotonic() - t0:.1f} s)')
-            self.get_logger().warn(f'refused a request for {request.task.name!r}: '
-                                   f'{response.message}')
-            return response
+            busy = self._busy
+            if busy is not None and priority > busy[3]:
+                # The mission's own request stops a lower one: that search answers with
+                # its best so far within a chunk, and this one gets the optimizer.
+                self._preempted = True
+                self._cancel.set()
+                self.get_logger().warn(f'{request.task.name!r} (priority {priority}) preempts '
+                                       f'the search for {busy[0]} (priority {busy[3]})')
+                got = self._lock.acquire(timeout=PREEMPT_WAIT)
+            else:
+                got = False
+            if not got:
+                # The holder may not have written _busy yet (or has just cleared it).
+                name, since, t0, _ = busy or ('another task', 'just now', time.monotonic(), 0)
+                response.success = False
+                response.message = (f'busy: optimising {name} since {since} '
+                                    f'({time.monotonic() - t0:.1f} s)')
+                self.get_logger().warn(f'refused a request for {request.task.name!r}: '
+                                       f'{response.message}')
+                return response
         try:
             self._cancel.clear()
+            self._preempted = False
             self._busy = (request.task.name,
                           datetime.now(UTC).strftime('%H:%M:%S.%f')[:-3] + 'Z',
-                          time.monotonic())
+                          time.monotonic(), priority)
             return self._optimise(request, response)
         finally:
             self._busy = None
@@ -226,7 +257,7 @@ class OptimizerNode(SuiteNode):
     def _optimise(self, request, response):
         t0 = time.monotonic()
         try:
-            task, current, settings, health, x0 = self._validate(request)
+            task, current, settings, health, x0, search_rate = self._validate(request)
         except ValueError as exc:
             response.success = False
             response.message = f'invalid request: {exc}'
@@ -256,43 +287,51 @@ class OptimizerNode(SuiteNode):
 
         numba.set_num_threads(self._threads())  # per calling thread: set where the GA runs
         try:
-            result = core_optimizer.optimize(self.vehicle, task, current, settings,
-                                             progress=progress, cancel=self._cancel,
-                                             cache=self.cache, health=health, x0=x0)
+            ref = refine(self.vehicle, task, current, settings, search_rate,
+                         progress=progress, cancel=self._cancel, cache=self.cache,
+                         health=health, x0=x0,
+                         hold_tracking_point=bool(request.hold_tracking_point))
         except ValueError as exc:
             response.success = False
             response.message = f'optimisation failed: {exc}'
             self.get_logger().error(response.message)
             return response
-        best = result.best.renamed(f'{task.name}_optimised')
-        fb, fc = result.best_fitness, result.current_fitness
+        result = ref.search
+        if self._preempted and result.stopped_by == 'cancel':
+            result.stopped_by = 'preempted'
+        best = ref.config.renamed(f'{task.name}_refined' if ref.improved else current.name)
+        fb, fc = ref.refined_fitness if ref.improved else ref.baseline_fitness, \
+            ref.baseline_fitness
         response.chosen = cv.config_to_msg(best, PropulsionConfig)
+        response.improved = bool(ref.improved)
         response.chosen_fitness = cv.fitness_to_msg(fb, TaskFitness)
         response.current_fitness = cv.fitness_to_msg(fc, TaskFitness)
-        response.chosen_ensemble = cv.ensemble_to_msg(result.best_ensemble, EnsembleFitness)
-        response.current_ensemble = cv.ensemble_to_msg(result.current_ensemble,
-                                                       EnsembleFitness)
+        response.chosen_ensemble = cv.ensemble_to_msg(
+            ref.refined_ensemble if ref.improved else ref.baseline_ensemble, EnsembleFitness)
+        response.current_ensemble = cv.ensemble_to_msg(ref.baseline_ensemble, EnsembleFitness)
+        response.candidate_ensemble = cv.ensemble_to_msg(ref.refined_ensemble, EnsembleFitness)
         response.generations_done = int(result.generations_done)
         response.stopped_by = result.stopped_by
         response.evaluations = int(result.evaluations)
-        response.wall_time = float(result.wall_time)
+        response.wall_time = float(ref.wall_time)
         response.cached = bool(result.cached)
-        old, new = result.current_ensemble.objective, result.best_ensemble.objective
-        summary = (f'{task.name}: objective {old:.4g} -> {new:.4g}, rms '
-                   f'{fc.rms:.4f} -> {fb.rms:.4f} m nominal, worst '
-                   f'{result.best_ensemble.worst_rms:.4f} m over '
-                   f'{result.best_ensemble.members} plants, in '
-                   f'{result.generations_done} generations ({result.evaluations} evaluations, '
-                   f'{result.wall_time:.2f} s, stopped by {result.stopped_by}'
+        rate = f'{search_rate:g} Hz search, ' if search_rate else ''
+        summary = (f'{task.name}: objective {ref.baseline_score:.4g} (given) -> '
+                   f'{ref.refined_score:.4g} (search\'s best) at {1.0 / task.dt:g} Hz on '
+                   f'{ref.check_plants} plants, worst rms {ref.baseline_ensemble.worst_rms:.4f}'
+                   f' -> {ref.refined_ensemble.worst_rms:.4f} m; '
+                   f'{"refined" if ref.improved else "the given configuration kept"}; '
+                   f'{rate}{result.generations_done} generations ({result.evaluations} '
+                   f'evaluations, {ref.wall_time:.2f} s, stopped by {result.stopped_by}'
                    f'{", cached" if result.cached else ""})')
         if fb.diverged:
             response.success = False
-            response.message = ('no usable configuration: the best found diverges on the '
-                                f'nominal model; {summary}')
+            response.message = ('no usable configuration: it diverges on the nominal model; '
+                                f'{summary}')
             self.get_logger().error(response.message)
             return response
         response.success = True
-        response.message = summary + ('; warning: it still loses control on the nominal model'
+        response.message = summary + ('; warning: it loses control on the nominal model'
                                       if fb.lost else '')
         self.get_logger().info(response.message)
         return response

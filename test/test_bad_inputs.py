@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from rclpy.serialization import serialize_message
 
 from auv_reconfig.app import cli
@@ -86,6 +87,7 @@ MISSIONS = {
     "rotor_radius_text": ("rotor_radius: 4.0", "rotor_radius: four"),
     "hover_1h": ("duration: 45.0", "duration: 3600.0"),  # valid at 20 Hz, not at 1 kHz
     "exponents": ("speed: 0.7", "speed: 7e-1"),  # accepted
+    "transit_zero": ("goal: [44.0, 0.0, 12.0]", "goal: [0.0, 0.0, 3.0]"),
 }
 MISSIONS["exponents_more"] = ("flies\n  population: 64", "flies\n  population: 6.4e1")
 
@@ -147,6 +149,30 @@ def files(tmp_path_factory):
     out["empty_mcap"] = tmp / "empty.mcap"
     out["empty_mcap"].write_bytes(b"")
     out["half_bag"] = status_bag(tmp / "half_bag", cut=True)
+    out["header_only"] = status_bag(tmp / "header_only", n=0)  # magic and header, no chunk
+    mcap = out["header_only"] / "header_only_0.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:data.index(b"auv_reconfig.recording") + 22])
+    out["dir_full"] = tmp / "dir_full"
+    out["dir_full"].mkdir()
+    (out["dir_full"] / "keep.txt").write_text("a file of the user's\n")
+    out["fifo"] = tmp / "fifo.yaml"  # opening it for reading would wait for a writer
+    os.mkfifo(out["fifo"])
+    out["fifo_mcap"] = tmp / "fifo.mcap"
+    os.mkfifo(out["fifo_mcap"])
+    out["bag_meta_fifo"] = tmp / "bag_meta_fifo"
+    out["bag_meta_fifo"].mkdir()
+    os.mkfifo(out["bag_meta_fifo"] / "metadata.yaml")
+    out["big"] = tmp / "big.yaml"  # 4 MiB of comment and one byte more
+    out["big"].write_bytes(b"#" * (4 * 2**20) + b"\n")
+    rsm = yaml.safe_load(vehicle)
+    for n in (0, 17, 1000):
+        out[f"v_thrusters_{n}"] = tmp / f"v_thrusters_{n}.yaml"
+        out[f"v_thrusters_{n}"].write_text(yaml.safe_dump({**rsm, "thrusters": [
+            {**rsm["thrusters"][0], "name": f"t{i}"} for i in range(n)]}), encoding="utf-8")
+    out["m_vehicle_zero"] = tmp / "m_vehicle_zero.yaml"
+    out["m_vehicle_zero"].write_text(_edited(mission, f"vehicle: {RSM}", "vehicle: /dev/zero",
+                                             "mission"), encoding="utf-8")
     return out
 
 
@@ -205,8 +231,38 @@ REFUSED = [
     row([*OPT, "--vehicle", "{v_tracking_point_50}"],
         "configurations.rsm_fixed.tracking_point[0]:", "<= 10.0", "50.0",
         id="vehicle tracking point 50 m"),
-    row([*OPT, "--vehicle", "{dir}"], "{dir}: file:", "cannot be read",
+    row([*OPT, "--vehicle", "{dir}"], "{dir}: file:", "is a directory, not a regular file",
         id="vehicle is a directory"),
+    row([*OPT, "--vehicle", "{v_thrusters_1000}"], "{v_thrusters_1000}: thrusters:",
+        "must list 1 to 16 thrusters, got 1000", id="vehicle of 1000 thrusters"),
+    row([*OPT, "--vehicle", "{v_thrusters_17}"], "thrusters:", "1 to 16", "got 17",
+        id="vehicle of 17 thrusters"),
+    row([*OPT, "--vehicle", "{v_thrusters_0}"], "thrusters:", "1 to 16", "got 0",
+        id="vehicle of no thruster"),
+    # -- files that are not regular files or are too large (read before a byte) ----------
+    row([*OPT, "--vehicle", "/dev/zero"], "/dev/zero: file:", "a character device",
+        "not a regular file", id="vehicle /dev/zero (a file that never ends)", proc=True),
+    row([*OPT, "--vehicle", "{fifo}"], "{fifo}: file:", "a FIFO", id="vehicle is a FIFO"),
+    row([*OPT, "--vehicle", "{big}"], "{big}: file:", "4,194,305 bytes", "4 MiB",
+        id="vehicle of more than 4 MiB"),
+    row([*OPT, "--mission", "{m_vehicle_zero}"], "/dev/zero: file:", "a character device",
+        id="mission whose vehicle is /dev/zero"),
+    row(["mission", "--mission", "{m_vehicle_zero}", "--no-record"], "/dev/zero: file:",
+        "a character device", id="mission whose vehicle is /dev/zero (bring-up)"),
+    row(["simulate", "--mission", "{fifo}"], "{fifo}: file:", "a FIFO",
+        id="simulate a mission that is a FIFO"),
+    row(["study", "/dev/zero"], "/dev/zero: file:", "a character device",
+        id="study /dev/zero"),
+    row(["study", "{big}"], "{big}: file:", "4 MiB", id="study of more than 4 MiB"),
+    row(["report", "/dev/zero"], "/dev/zero:", "a character device", id="report /dev/zero"),
+    row(["report", "{fifo_mcap}"], "{fifo_mcap}:", "a FIFO", id="report a FIFO .mcap"),
+    row(["report", "{bag_meta_fifo}"], "{bag_meta_fifo}/metadata.yaml:", "a FIFO",
+        id="report a bag whose metadata.yaml is a FIFO"),
+    row(["report", "{half_bag}", "--no-plots", "--out", "{tmp}/r4", "--mission", "/dev/zero"],
+        "/dev/zero: file:", "a character device", id="report --mission /dev/zero"),
+    row(["bag", "info", "/dev/zero"], "/dev/zero:", "a character device",
+        id="bag info /dev/zero"),
+    row(["bag", "repair", "{fifo_mcap}"], "{fifo_mcap}:", "a FIFO", id="bag repair a FIFO"),
     row([*OPT, "--vehicle", "{missing}"], "{missing}: file:", "cannot be read",
         id="vehicle missing"),
     # -- mission files (the issue's: a goal 1e12 m away, a 100 km transit) ---------------
@@ -224,6 +280,9 @@ REFUSED = [
     row(["mission", "--mission", "{m_hover_1h}", "--control-rate", "1000", "--no-record"],
         "control_rate_hz: 1000 Hz", "'hub_hover'", "3600000 control steps",
         "at most 1000000", id="mission 1 h hover at 1 kHz over the step limit"),
+    row(["optimize", "--task", "transit", "--mission", "{m_transit_zero}"],
+        "{m_transit_zero}: tasks[0].goal:", "is 0 m from the start", "a transit must move",
+        id="mission zero-length transit (named, not the next task)"),
     row(["optimize", "--task", "transit", "--mission", "{m_kind_hover}"],
         "tasks[0].kind:", "'hover'", id="mission unknown task kind"),
     row(["optimize", "--task", "transit", "--mission", "{m_speed_negative}"],
@@ -257,7 +316,7 @@ REFUSED = [
     row(["optimize", "--task", "transit", "--mission", "{random}"], "{random}: file:",
         "binary file", id="mission of random bytes"),
     row(["optimize", "--task", "transit", "--mission", "{dir}"], "{dir}: file:",
-        "cannot be read", id="mission is a directory"),
+        "is a directory", id="mission is a directory"),
     # -- options of optimize and simulate ---------------------------------------------------
     row([*OPT, "--population", "2"], "--population", "[4, 10000]", "2"),
     row([*OPT, "--population", "2.5"], "--population", "integer", "'2.5'"),
@@ -337,6 +396,12 @@ REFUSED = [
     row(["bag", "info", "{random}"], "{random}", "not an MCAP file"),
     row(["bag", "info", "{empty_mcap}"], "{empty_mcap}", "not an MCAP file"),
     row(["bag", "repair", "{missing}"], "{missing}", "no such bag"),
+    row(["bag", "repair", "{header_only}"], "{header_only}/header_only_0.mcap:",
+        "nothing to repair", id="bag repair of a header-only bag"),
+    row(["bag", "repair", "{empty_mcap}"], "{empty_mcap}", "not an MCAP file",
+        id="bag repair of an empty file"),
+    row(["bag", "repair", "{half_bag}", "--output", "{dir_full}"], "{dir_full}:",
+        "exists already", id="bag repair --output into a directory that holds files"),
     # -- results and faults: checked before minutes of work -----------------------------
     row(["results", "--seeds", "0"], "--seeds", "0"),
     row(["results", "--population", "x"], "--population", "'x'"),

@@ -53,8 +53,11 @@ def test_one_task_missions_and_their_bag(work, ros_env):
         'recorded')
     assert (work / 'runs' / 'latest' / 'bag' / 'metadata.yaml').is_file()
     _ok(readme.run('auv-reconfig report runs/latest/bag', work, ros_env), 'transit')
+    _ok(readme.run('auv-reconfig report runs/latest', work, ros_env), 'transit')
     _ok(readme.run('auv-reconfig bag info runs/latest/bag', work, ros_env), 'complete')
     _ok(readme.run('auv-reconfig bag repair runs/latest/bag', work, ros_env),
         'complete already')
+    _ok(readme.run('auv-reconfig bag repair runs/latest/bag --output runs/latest/repaired',
+                   work, ros_env), 'complete already')
     _ok(readme.run('auv-reconfig mission --tasks 1 --perturb seed=3', work, ros_env),
         'verdict: complete')

@@ -588,7 +588,7 @@ def run(args):
         try:
             from auv_reconfig.app import report
 
-            report.main([str(bags[0]), '--output', str(run_dir),
+            report.main([*(str(b) for b in bags), '--output', str(run_dir),
                          *(['--no-animation'] if args.no_animation else [])])
         except Exception as exc:  # noqa: BLE001 - the report must not hide the mission result
             print(f'bring-up: report failed: {exc}', file=sys.stderr)

@@ -494,8 +494,14 @@ class SupervisorNode(SuiteNode):
             elif isinstance(a, Started):
                 self._started(a.record)
             elif isinstance(a, Note):
-                {'info': self.get_logger().info, 'warn': self.get_logger().warn,
-                 'error': self.get_logger().error}[a.level](a.text)
+                # One call site per severity: rclpy raises (ValueError) when a site logs
+                # at a second one, which lost the actions after the note.
+                if a.level == 'info':
+                    self.get_logger().info(a.text)
+                elif a.level == 'warn':
+                    self.get_logger().warn(a.text)
+                else:
+                    self.get_logger().error(a.text)
             elif isinstance(a, Finished):
                 self._finished(a)
         if ctrl:
@@ -529,9 +535,13 @@ class SupervisorNode(SuiteNode):
             self.get_logger().info(f'{rec.name}: {m.steps}/{rec.steps} steps, rms '
                                    f'{m.rms:.4f} m, energy {m.energy:.1f} J, {rec.source} '
                                    f'{rec.config.name}')
-        log = {0: self.get_logger().info, 3: self.get_logger().warn}.get(
-            fin.exit_status, self.get_logger().error)
-        log(f'{fin.message}; {loop}')
+        # One call site per severity: rclpy raises when a site logs at a second one.
+        if fin.exit_status == 0:
+            self.get_logger().info(f'{fin.message}; {loop}')
+        elif fin.exit_status == 3:
+            self.get_logger().warn(f'{fin.message}; {loop}')
+        else:
+            self.get_logger().error(f'{fin.message}; {loop}')
         self._write_results(fin, periods)
         self._publish_status(f'{fin.message}; {loop}', state=fin.verdict)
         self.exit_code = fin.exit_status
@@ -583,7 +593,7 @@ class SupervisorNode(SuiteNode):
         future = self.client.call_async(msg)
         self._request = {'req': req, 'future': future, 'sent': now, 'seen': now,
                          'server': self._server()}
-        future.add_done_callback(self._on_answer)
+        self.when_done(future, self._on_answer)
         self.get_logger().info(f'{req.task.name}: asking for a refinement of '
                                f'{req.baseline.name} ({req.kind}, deadline '
                                f'{req.deadline:.1f} s, search at {req.search_rate_hz:g} Hz, '
@@ -736,7 +746,7 @@ class SupervisorNode(SuiteNode):
         future = client.call_async(SetParametersAtomically.Request(parameters=params))
         item = [future, time.monotonic(), what]
         self._params.append(item)
-        future.add_done_callback(lambda f, e=item: self._on_params_done(f, e))
+        self.when_done(future, lambda f, e=item: self._on_params_done(f, e))
 
     def _on_params_done(self, future, item):
         try:

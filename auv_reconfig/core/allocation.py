@@ -17,9 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .kernels import REGULARISATION  # one constant for this and the kernels
 from .thrusters import control_matrix
-
-REGULARISATION = 1e-9
 
 
 def allocation_matrices(B, weights):  # noqa: N803

@@ -20,6 +20,19 @@ RK4 stages of the body dynamics evaluate that closed form instead of
 integrating T, so the loop is stable for any dt/τ_T (an explicit RK4 on T
 diverges beyond dt/τ_T ≈ 2.79).
 
+Servo slews (optional, ``LaneParams.angles0``): a lane may start with its
+thrusters at other angles than its configuration's (the previous task's, when a
+reconfiguration is applied at a task's start). Each angle then follows its target
+as the simulator's rate-limited first-order servo (``plant``),
+
+    α ← α + sat_{±ω_max dt}((α* − α)(1 − e^{−dt/τ_s}))   after every step,
+
+and B(α) of the plant and of the allocator (which follows the measured angles, as
+the allocator node does) are rebuilt from the angles of each step
+(``servo_matrices``) until every angle is within ``SERVO_SETTLED`` of its target;
+then the angles snap to it and the lane flies the configuration's own matrices.
+Without initial angles (NaN, the default) nothing of this runs.
+
 Integral action: the control law adds w to the commanded acceleration of the
 tracking point, w = Σ K_i e dt (an "integral acceleration", per DOF). It is
 frozen on steps whose allocation saturates (conditional integration: no windup
@@ -46,6 +59,10 @@ OUT_ISE, OUT_ENERGY, OUT_SAT, OUT_STATUS, OUT_DONE = 0, 1, 2, 3, 4
 OUT_ISE_ORIGIN, OUT_ISE_BOW, OUT_MAX_ROLL, OUT_MAX_PITCH, OUT_MAX_ERROR = 5, 6, 7, 8, 9
 OUT_FIELDS = 10
 STATUS_COMPLETED, STATUS_DIVERGED, STATUS_TRUNCATED = 0.0, 1.0, 2.0
+# A slewing angle this close to its target (rad) has arrived: it snaps to it.
+SERVO_SETTLED = 1e-9
+# λ of the allocation's regularisation, times the scale of BᵀW²B (``allocation``).
+REGULARISATION = 1e-9
 
 
 class PlantParams(NamedTuple):
@@ -80,6 +97,8 @@ class ControlParams(NamedTuple):
     k_f: float  # power coefficients, W/N^1.5 ahead ...
     k_r: float  # ... and astern
     heading_scale: float  # m/rad: a heading error counts like this much position error
+    positions: np.ndarray  # (N, 3) thruster positions, body FRD, m (servo slews rebuild B)
+    tau_s: float  # orientation servo time constant, s
 
 
 class TaskRef(NamedTuple):
@@ -108,6 +127,9 @@ class LaneParams(NamedTuple):
     x0: np.ndarray  # (L, 12) initial (η, ν)
     thrust0: np.ndarray  # (L, N) initial thrust; NaN: start at the first command
     w0: np.ndarray  # (L, 6) initial integral acceleration
+    angles0: np.ndarray  # (L, 2N) initial true angles (azimuths, elevations), rad; NaN: none
+    angles: np.ndarray  # (L, 2N) the true angles the servos slew to (B_truth's), rad
+    eff_known: np.ndarray  # (L, N) efficiencies the allocator knows (B_alloc's column scale)
 
 
 class Truth(NamedTuple):
@@ -116,6 +138,8 @@ class Truth(NamedTuple):
     plant: PlantParams  # fields with a leading member axis (K, ...)
     v_c: np.ndarray  # (K, 3) true NED current, m/s
     noise: np.ndarray  # (K, S, 12) measurement noise added to (η, ν); (K, 0, 12): none
+    tau_t: np.ndarray  # (K,) true thrust lag time constant, s
+    servo_rate: np.ndarray  # (K,) true orientation servo rate limit, rad/s
 
 
 # -- small pieces ----------------------------------------------------------------------------
@@ -513,6 +537,71 @@ def allocate(tau_d, Bm, Pm, H, wdof, u_min, u_max, n, u, g, state, idx, rhs, L, 
     return sat
 
 
+@nb.njit(**JIT)
+def servo_step(angles, target, gain, limit, m):
+    """Advance ``m`` angles one step toward ``target``, in place; True once all have arrived.
+
+    Each moves by (α* − α)·``gain`` (``gain`` = 1 − e^{−dt/τ_s}: the exact first-order
+    response over the step) bounded by ±``limit`` (ω_max dt), as ``plant.Plant``'s
+    servos do; within ``SERVO_SETTLED`` of its target an angle is there.
+    """
+    settled = True
+    for j in range(m):
+        step = (target[j] - angles[j]) * gain
+        if step > limit:
+            step = limit
+        elif step < -limit:
+            step = -limit
+        angles[j] += step
+        if not abs(target[j] - angles[j]) <= SERVO_SETTLED:
+            settled = False
+    if settled:
+        for j in range(m):
+            angles[j] = target[j]
+    return settled
+
+
+@nb.njit(**JIT)
+def servo_matrices(angles, n, positions, wdof, eff_known, Bt, Ba, Pm, H, idx, rhs, L, y):  # noqa: N803
+    """B(α) of the plant and the allocator's B, Pm, H for thruster ``angles`` (2n,), in place.
+
+    ``thrusters.control_matrix`` and ``allocation.allocation_matrices`` in scalars:
+    column j of ``Bt`` is (d_j, r_j × d_j), d_j = (cos β cos α, cos β sin α, sin β);
+    ``Ba`` = Bt scaled by the known efficiencies; H = BaᵀW²Ba + λ (tr/n) I and
+    Pm = H⁻¹ BaᵀW² (Cholesky). ``idx``, ``rhs``, ``L``, ``y`` are scratch.
+    """
+    for j in range(n):
+        az, el = angles[j], angles[n + j]
+        ce = math.cos(el)
+        d0, d1, d2 = ce * math.cos(az), ce * math.sin(az), math.sin(el)
+        r0, r1, r2 = positions[j, 0], positions[j, 1], positions[j, 2]
+        Bt[0, j], Bt[1, j], Bt[2, j] = d0, d1, d2
+        Bt[3, j] = r1 * d2 - r2 * d1
+        Bt[4, j] = r2 * d0 - r0 * d2
+        Bt[5, j] = r0 * d1 - r1 * d0
+        for i in range(6):
+            Ba[i, j] = Bt[i, j] * eff_known[j]
+    trace = 0.0
+    for a in range(n):
+        for b in range(n):
+            s = 0.0
+            for i in range(6):
+                s += Ba[i, a] * (wdof[i] * wdof[i]) * Ba[i, b]
+            H[a, b] = s
+        trace += H[a, a]
+    reg = REGULARISATION * (trace / n + 1e-12)
+    for a in range(n):
+        H[a, a] += reg
+        idx[a] = a
+    for i in range(6):
+        w2 = wdof[i] * wdof[i]
+        for a in range(n):
+            rhs[a] = Ba[i, a] * w2
+        _chol_solve(H, idx, n, rhs, L, y)
+        for a in range(n):
+            Pm[a, i] = rhs[a]
+
+
 @nb.njit(**INLINE)
 def power_sum(thrust, n, k_f, k_r):
     """Σ P_i, W, with P = k |T|^1.5 (k_f ahead, k_r astern)."""
@@ -578,11 +667,12 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
     L = np.empty((n, n))  # noqa: N806
     y = np.empty(n)
     dt = task.dt
-    e_half = math.exp(-0.5 * dt / ctrl.tau_t)
-    e_full = math.exp(-dt / ctrl.tau_t)
+    k = lanes.member[c]
+    tau_t = truth.tau_t[k]
+    e_half = math.exp(-0.5 * dt / tau_t)
+    e_full = math.exp(-dt / tau_t)
     ell = ctrl.heading_scale
     # Views hoisted out of the step loop (a view costs reference counting).
-    k = lanes.member[c]
     tp = truth.plant
     t_minv, t_io, t_am, t_dl = tp.Minv[k], tp.Io[k], tp.added_mass[k], tp.d_lin[k]
     t_dq, t_rg, t_rb = tp.d_quad[k], tp.r_g[k], tp.r_b[k]
@@ -592,6 +682,26 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
     noise = truth.noise[k]
     Ba, Pc, Hc, Bt = lanes.B_alloc[c], lanes.Pm[c], lanes.H[c], lanes.B_truth[c]  # noqa: N806
     eff = lanes.eff[c]
+    # Servo slew from the lane's initial angles (none when they are NaN or already there).
+    target = lanes.angles[c]
+    angles = np.empty(2 * n)
+    slewing = False
+    given = True
+    for j in range(2 * n):
+        angles[j] = lanes.angles0[c, j]
+        given = given and math.isfinite(angles[j])
+        slewing = slewing or angles[j] != target[j]
+    slewing = slewing and given
+    s_ba = np.empty((6, n))
+    s_pm = np.empty((n, 6))
+    s_h = np.empty((n, n))
+    s_bt = np.empty((6, n))
+    servo_gain = 1.0 - math.exp(-dt / ctrl.tau_s)
+    servo_limit = truth.servo_rate[k] * dt
+    if slewing:
+        servo_matrices(angles, n, ctrl.positions, ctrl.wdof, lanes.eff_known[c], s_bt, s_ba,
+                       s_pm, s_h, idx, rhs, L, y)
+        Ba, Pc, Hc, Bt = s_ba, s_pm, s_h, s_bt  # noqa: N806
     kpc, kdc, kic, rpc = lanes.kp[c], lanes.kd[c], lanes.ki[c], lanes.rp[c]
     origin = np.zeros(3)
     for i in range(12):
@@ -671,6 +781,14 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
         rk4_step(x, tau0, taua, e_half, e_full, vc_true, dt, t_minv, t_io, t_am, t_dl, t_dq,
                  t_rg, t_rb, t_m, t_w, t_b, k1, k2, k3, k4, xt, tau)
         lag_thrust(thrust, u, eff, e_full, n)
+        if slewing:
+            if servo_step(angles, target, servo_gain, servo_limit, 2 * n):
+                slewing = False
+                Ba, Pc, Hc, Bt = (lanes.B_alloc[c], lanes.Pm[c], lanes.H[c],  # noqa: N806
+                                  lanes.B_truth[c])
+            else:
+                servo_matrices(angles, n, ctrl.positions, ctrl.wdof, lanes.eff_known[c], s_bt,
+                               s_ba, s_pm, s_h, idx, rhs, L, y)
         done = s + 1
         bad = not (e2 < DIVERGENCE_ERROR * DIVERGENCE_ERROR)
         for i in range(6, 12):
@@ -720,17 +838,19 @@ def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_
     # A parallel loop cannot take tuples of arrays: unpack here, rebuild inside.
     rp0, rv0, ra0, vc0, dt0 = task
     nM, nMinv, nIo, nam, ndl, ndq, nrg, nrb, nm, nW, nB = nominal  # noqa: N806
-    cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs = ctrl
+    cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs, cpos, ctaus = ctrl
     tM, tMinv, tIo, tam, tdl, tdq, trg, trb, tm, tW, tB = truth.plant  # noqa: N806
-    tvc, tnoise = truth.v_c, truth.noise
-    (lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0, lw0) = lanes
+    tvc, tnoise, ttau, tsr = truth.v_c, truth.noise, truth.tau_t, truth.servo_rate
+    (lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0, lw0, la0, lang,
+     lek) = lanes
     for c in nb.prange(lba.shape[0]):
         _rollout_one(c, TaskRef(rp0, rv0, ra0, vc0, dt0),
                      PlantParams(nM, nMinv, nIo, nam, ndl, ndq, nrg, nrb, nm, nW, nB),
-                     ControlParams(cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs),
+                     ControlParams(cw, cumin, cumax, cil, cbow, ctau, ckf, ckr, chs, cpos,
+                                   ctaus),
                      Truth(PlantParams(tM, tMinv, tIo, tam, tdl, tdq, trg, trb, tm, tW, tB),
-                           tvc, tnoise),
+                           tvc, tnoise, ttau, tsr),
                      LaneParams(lmem, lba, lpm, lh, lbt, leff, lkp, lkd, lki, lrp, lx0, lt0,
-                                lw0),
+                                lw0, la0, lang, lek),
                      ise_limit, out, final, log_index, log_x, log_u, log_tau_d, log_tau,
                      log_err, log_sat)

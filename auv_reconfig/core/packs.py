@@ -33,7 +33,7 @@ def stack_plants(plants):
 
 
 def control_params(vehicle):
-    """The kernels' ControlParams of ``vehicle``: allocation weights, bounds, lag, power."""
+    """The kernels' ControlParams of ``vehicle``: allocation weights, bounds, lag, power, servo."""
     t = vehicle.thrusters
     k_f, k_r = t.power_coefficients(vehicle.rho)
     return ControlParams(
@@ -43,13 +43,22 @@ def control_params(vehicle):
         integral_limit=np.ascontiguousarray(vehicle.integral_limit, dtype=float),
         bow=np.ascontiguousarray(vehicle.bow, dtype=float),
         tau_t=float(t.time_constant), k_f=float(k_f), k_r=float(k_r),
-        heading_scale=HEADING_SCALE)
+        heading_scale=HEADING_SCALE,
+        positions=np.ascontiguousarray(t.positions, dtype=float),
+        tau_s=float(t.servo_time_constant))
+
+
+# What a search's rollout depends on, hashed for the result cache: the positions are hashed
+# as the thrusters' below, and the servo time constant only acts in slews, which no search
+# flies (so the keys of earlier caches and plans stay valid).
+_HASHED_CONTROL = ("wdof", "u_min", "u_max", "integral_limit", "bow", "tau_t", "k_f", "k_r",
+                   "heading_scale")
 
 
 def problem_arrays(vehicle):
     """Every number of ``vehicle`` a rollout depends on, for hashing (result cache keys)."""
     p, c = plant_params(vehicle), control_params(vehicle)
     arrays = [np.asarray(getattr(p, f), dtype=float).ravel() for f in PlantParams._fields]
-    arrays += [np.asarray(getattr(c, f), dtype=float).ravel() for f in ControlParams._fields]
+    arrays += [np.asarray(getattr(c, f), dtype=float).ravel() for f in _HASHED_CONTROL]
     arrays += [vehicle.thrusters.positions.ravel(), vehicle.search.lower, vehicle.search.upper]
     return arrays

@@ -64,8 +64,6 @@ class Plant:
         n = self.n = self.thrusters.n
         self.dt = float(dt)
         self.ctrl = control_params(vehicle)
-        self._e_half = math.exp(-0.5 * self.dt / self.ctrl.tau_t)
-        self._e_full = math.exp(-self.dt / self.ctrl.tau_t)
         self.x = np.zeros(12 + n)
         self._scratch = [np.zeros(12) for _ in range(5)] + [np.zeros(6) for _ in range(3)]
         self._u = np.zeros(n)
@@ -87,6 +85,10 @@ class Plant:
             raise ValueError(f"perturbation.thrust: needs {self.n} factors, got "
                              f"{perturbation.thrust.tolist()}")
         self.perturbation = perturbation
+        # The truth's thrust lag (and, in _servo, its servo rate): the perturbation's factors.
+        tau_t = self.ctrl.tau_t * perturbation.time_constant
+        self._e_half = math.exp(-0.5 * self.dt / tau_t)
+        self._e_full = math.exp(-self.dt / tau_t)
         p = plant_params(perturbation.apply(self.vehicle))
         self._truth = (p.Minv, p.Io, p.added_mass, p.d_lin, p.d_quad, p.r_g, p.r_b, p.m, p.W,
                        p.B)
@@ -225,7 +227,7 @@ class Plant:
         """Advance ``angle`` toward ``target`` over dt (rate-limited first order), in place."""
         t = self.thrusters
         step = (target - angle) * (1.0 - math.exp(-self.dt / t.servo_time_constant))
-        limit = t.max_rate * self.dt
+        limit = t.max_rate * self.perturbation.servo_rate * self.dt
         np.clip(step, -limit, limit, out=step)
         step[self.health.stuck] = 0.0
         rate[:] = step / self.dt

@@ -124,20 +124,25 @@ class Trace:
     result: BatchResult
 
 
-def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None):
+def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None, angles0=None):
     """The kernels' LaneParams for genome rows ``x`` (P, G) on ``ensemble`` (K members).
 
     ``health`` is the truth (angles the thrusters really hold, efficiencies),
     ``known`` what the allocator believes (its B uses known angles and
     efficiencies). ``x0`` (P, 12), ``thrust0`` (P, N) (None: start at the first
-    command) and ``w0`` (P, 6) (None: zero) are per candidate.
+    command) and ``w0`` (P, 6) (None: zero) are per candidate. ``angles0`` (P, 2N)
+    rad, when given, are the thrusters' angles at the start (azimuths, then
+    elevations), from which the servos slew to the configuration's; the allocator
+    then follows the measured (true) angles, as the allocator node does, and
+    ``known`` only gives it the efficiencies. None: the configuration's angles
+    from t = 0 (no slew).
     """
     t = vehicle.thrusters
     n = t.n
     k = ensemble.size
     az, el = x[:, :n], x[:, n:2 * n]
     az_t, el_t = health.angles(az, el)
-    az_a, el_a = known.angles(az, el)
+    az_a, el_a = known.angles(az, el) if angles0 is None else (az_t, el_t)
     b_truth = control_matrix(t.positions, az_t, el_t)
     b_alloc = control_matrix(t.positions, az_a, el_a) * known.efficiency
     pm, h = allocation_matrices(b_alloc, vehicle.allocation_weights)
@@ -148,6 +153,11 @@ def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None):
     eff = np.tile(ensemble.thrust_factors(), (p, 1)) * health.efficiency
     thrust0 = np.full((p, n), np.nan) if thrust0 is None else np.broadcast_to(thrust0, (p, n))
     w0 = np.zeros((p, 6)) if w0 is None else np.broadcast_to(w0, (p, 6))
+    if angles0 is None:
+        a0 = np.full((p, 2 * n), np.nan)
+    else:
+        a0 = np.broadcast_to(np.asarray(angles0, dtype=float), (p, 2 * n))
+        a0 = np.hstack(health.angles(a0[:, :n], a0[:, n:]))  # a stuck servo stays put
 
     def rep(a):
         return np.ascontiguousarray(np.repeat(np.asarray(a, dtype=float), k, axis=0))
@@ -155,7 +165,9 @@ def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None):
     return LaneParams(member=np.tile(np.arange(k, dtype=np.int64), p), B_alloc=rep(b_alloc),
                       Pm=rep(pm), H=rep(h), B_truth=rep(b_truth), eff=np.ascontiguousarray(eff),
                       kp=rep(kp), kd=rep(kd), ki=rep(ki), rp=rep(rp), x0=rep(x0),
-                      thrust0=rep(thrust0), w0=rep(w0))
+                      thrust0=rep(thrust0), w0=rep(w0), angles0=rep(a0),
+                      angles=rep(np.hstack([az_t, el_t])),
+                      eff_known=rep(np.broadcast_to(known.efficiency, (p, n))))
 
 
 def _kernel_default():
@@ -203,19 +215,28 @@ class Rollout:
         return hit[1]
 
     def run(self, configs, x0=None, log_index=-1, ise_limit=np.inf, ensemble=None,
-            health=None, known_health=None, thrust0=None, w0=None):
+            health=None, known_health=None, thrust0=None, w0=None, angles0=None):
         """Simulate candidates (configurations or genome rows) on every ensemble member.
 
         ``x0`` (12,) or (P, 12) is the initial (η, ν); by default each candidate
         starts with its own tracking point on the reference. ``health`` is the
         thrusters' true health, ``known_health`` what the allocator assumes
         (default: the truth). A lane whose ∫e² dt passes ``ise_limit`` is stopped
-        there (``truncated``). With ``log_index`` >= 0 that lane's trace is
-        returned (``Trace``) instead of the batch result.
+        there (``truncated``). ``angles0`` (2N,) or (P, 2N), rad: the thrusters'
+        angles at the start (azimuths, then elevations; e.g. the previous task's),
+        from which the servos slew to each candidate's at the members' servo rates
+        (``lane_params``; None: the candidates' angles from t = 0). With
+        ``log_index`` >= 0 that lane's trace is returned (``Trace``) instead of
+        the batch result.
         """
         n = self.vehicle.thrusters.n
         x = genome_matrix(configs, n)
         p = x.shape[0]
+        if angles0 is not None:
+            a = np.asarray(angles0, dtype=float)
+            if a.shape not in ((2 * n,), (p, 2 * n)) or not np.all(np.isfinite(a)):
+                raise ValueError(f"angles0: needs {2 * n} finite angles (rad) per candidate, "
+                                 f"got shape {a.shape}")
         ensemble = ensemble or Ensemble.nominal(n)
         health = health or ThrusterHealth.healthy(n)
         known = known_health or health
@@ -223,7 +244,8 @@ class Rollout:
             x0s = initial_state(self.task, x[:, 2 * n + 18:2 * n + 21])
         else:
             x0s = np.broadcast_to(np.asarray(x0, dtype=float), (p, 12))
-        lanes = lane_params(self.vehicle, x, ensemble, health, known, x0s, thrust0, w0)
+        lanes = lane_params(self.vehicle, x, ensemble, health, known, x0s, thrust0, w0,
+                            angles0)
         truth = self.truth(ensemble)
         n_lanes = lanes.B_alloc.shape[0]
         out = np.zeros((n_lanes, kernels.OUT_FIELDS))
@@ -289,14 +311,18 @@ def simulate(vehicle, task, config, x0=None, **kwargs):
 
 
 def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=None,
-                      health=None, known_health=None, noise=None):
+                      health=None, known_health=None, noise=None, angles0=None):
     """The same closed loop in plain numpy, one vehicle, one step at a time: the oracle.
 
     Uses ``vehicle.dynamics`` and ``control.computed_torque`` (matrix form) on
     the perturbed truth and the nominal model, the exact thrust lag written out
-    here, and the allocation algorithm run as ordinary Python. ``noise``
-    (S, 12) is added to the measured state. Returns (ise, energy, final state
-    (12 + N + 6,): η, ν, T, w).
+    here (its time constant times the perturbation's factor), and the allocation
+    algorithm run as ordinary Python. ``noise`` (S, 12) is added to the measured
+    state. ``angles0`` (2N,) rad: the thrusters start there and slew to the
+    configuration's angles (the servo law of ``kernels``, written out here, at the
+    perturbation's servo rate), B and the allocation matrices rebuilt from each
+    step's angles, the allocator following the true angles. Returns (ise, energy,
+    final state (12 + N + 6,): η, ν, T, w).
     """
     from .control import computed_torque
 
@@ -309,9 +335,30 @@ def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=N
     config_row = config.to_vector()
     az_t, el_t = health.angles(config.azimuth, config.elevation)
     az_a, el_a = known.angles(config.azimuth, config.elevation)
+    if angles0 is not None:
+        az_a, el_a = az_t, el_t  # the allocator follows the measured angles
     b_truth = control_matrix(t.positions, az_t, el_t)
     b_alloc = control_matrix(t.positions, az_a, el_a) * known.efficiency
     pm, h = allocation_matrices(b_alloc, vehicle.allocation_weights)
+    fixed = (b_truth, b_alloc, pm, h)
+    target = np.r_[az_t, el_t]
+    angles = None
+    if angles0 is not None:
+        a0 = np.asarray(angles0, dtype=float)
+        angles = np.r_[health.angles(a0[:n], a0[n:])]
+        if np.array_equal(angles, target):
+            angles = None
+    servo_gain = 1.0 - np.exp(-task.dt / t.servo_time_constant)
+    servo_limit = t.max_rate * perturbation.servo_rate * task.dt
+
+    def servo(a):
+        """B_truth, B_alloc, Pm, H at angles ``a`` (2N,)."""
+        bt = control_matrix(t.positions, a[:n], a[n:])
+        ba = bt * known.efficiency
+        return (bt, ba, *allocation_matrices(ba, vehicle.allocation_weights))
+
+    if angles is not None:
+        b_truth, b_alloc, pm, h = servo(angles)
     kp, kd, ki, rp = config.kp, config.kd, config.ki, config.tracking_point
     assert np.allclose(config_row[2 * n + 12:2 * n + 18] * kp * kd, ki)
     eff = health.efficiency * perturbation.thrust
@@ -328,7 +375,7 @@ def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=N
     dt = task.dt
     v_est = np.asarray(task.current, dtype=float)
     v_true = v_est + perturbation.current_error
-    tau_t = t.time_constant
+    tau_t = t.time_constant * perturbation.time_constant
 
     def body(state, wrench):
         eta_dot, nu_dot = truth.dynamics(state[:6], state[6:12], wrench, v_true)
@@ -356,7 +403,7 @@ def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=N
         a = eff * cmd
         t0 = thrust.copy()
 
-        def wrench_at(s, a=a, t0=t0):
+        def wrench_at(s, a=a, t0=t0, b_truth=b_truth):
             return b_truth @ (a + (t0 - a) * np.exp(-s / tau_t))
 
         y = x[:12]
@@ -365,4 +412,11 @@ def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=N
         k3 = body(y + 0.5 * dt * k2, wrench_at(0.5 * dt))
         k4 = body(y + dt * k3, wrench_at(dt))
         x = np.r_[y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), a + (t0 - a) * np.exp(-dt / tau_t)]
+        if angles is not None:
+            angles = angles + np.clip((target - angles) * servo_gain, -servo_limit, servo_limit)
+            if np.all(np.abs(target - angles) <= kernels.SERVO_SETTLED):
+                angles = None
+                b_truth, b_alloc, pm, h = fixed
+            else:
+                b_truth, b_alloc, pm, h = servo(angles)
     return ise, energy, np.r_[x, w]

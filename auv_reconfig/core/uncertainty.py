@@ -85,6 +85,11 @@ class Uncertainty:
 def load_uncertainty(f):
     """Read a vehicle file's ``uncertainty`` block (a ``schema.Fields`` view)."""
     f.reject_unknown(_FIELDS)
+    return _load_block(f)
+
+
+def _load_block(f):
+    """An Uncertainty from the fields of ``f`` (unknown fields already rejected)."""
     values = {g: f.float(g, 0.0, lo=0.0, hi=0.9) for g in _GROUPS}
     values["current_error"] = f.vector("current_error", 3, (0.0, 0.0, 0.0), lo=0.0, hi=2.0)
     n = f.sub("sensor_noise", {})
@@ -105,6 +110,9 @@ class Perturbation:
     (N,) multiply the nominal values, ``mass`` scales mass, inertia and
     displaced volume together; ``current_error`` (3,) m/s is added to the
     planned current to give the true one; ``noise_seed`` < 0 means exact sensors.
+    ``time_constant`` multiplies the thrust lag's time constant and ``servo_rate``
+    the orientation servos' rate limit (the stress set varies them; the
+    uncertainty block does not).
     """
 
     added_mass: np.ndarray
@@ -114,6 +122,8 @@ class Perturbation:
     thrust: np.ndarray
     current_error: np.ndarray
     noise_seed: int = -1
+    time_constant: float = 1.0
+    servo_rate: float = 1.0
 
     @classmethod
     def nominal(cls, n_thrusters):
@@ -123,7 +133,7 @@ class Perturbation:
     @classmethod
     def from_factors(cls, n_thrusters, added_mass=1.0, linear_damping=1.0,
                      quadratic_damping=1.0, mass=1.0, thrust=1.0, current_error=(0, 0, 0),
-                     noise_seed=-1):
+                     noise_seed=-1, time_constant=1.0, servo_rate=1.0):
         """A perturbation from scalar (or per-DOF / per-thruster) factors; ValueError if bad."""
         def vec(name, value, size, lo=0.05, hi=20.0):
             a = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
@@ -138,14 +148,17 @@ class Perturbation:
         return cls(vec("added_mass", added_mass, 6), vec("linear_damping", linear_damping, 6),
                    vec("quadratic_damping", quadratic_damping, 6),
                    float(vec("mass", mass, 1, 0.5, 2.0)[0]),
-                   vec("thrust", thrust, n_thrusters, 0.0, 2.0), err, int(noise_seed))
+                   vec("thrust", thrust, n_thrusters, 0.0, 2.0), err, int(noise_seed),
+                   float(vec("time_constant", time_constant, 1, 0.05, 20.0)[0]),
+                   float(vec("servo_rate", servo_rate, 1, 0.01, 100.0)[0]))
 
     @property
     def is_nominal(self):
         """True when this truth is the nominal model with exact sensors."""
         return (all(np.all(getattr(self, g) == 1.0) for g in ("added_mass", "linear_damping",
                                                               "quadratic_damping", "thrust"))
-                and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0)
+                and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0
+                and self.time_constant == 1.0 and self.servo_rate == 1.0)
 
     def apply(self, vehicle):
         """The truth Vehicle: ``vehicle`` with this perturbation's parameters."""
@@ -165,6 +178,9 @@ class Perturbation:
         return (f"added mass x{f(self.added_mass)}, damping x{f(self.linear_damping)}/"
                 f"{f(self.quadratic_damping)}, mass x{self.mass:.2f}, thrust x{f(self.thrust)}, "
                 f"current error {np.round(self.current_error, 3).tolist()} m/s"
+                + (f", thrust lag x{self.time_constant:.2f}" if self.time_constant != 1.0
+                   else "")
+                + (f", servo rate x{self.servo_rate:.2f}" if self.servo_rate != 1.0 else "")
                 + (", noisy sensors" if self.noise_seed >= 0 else ""))
 
     def to_dict(self):
@@ -173,7 +189,8 @@ class Perturbation:
                 "linear_damping": self.linear_damping.tolist(),
                 "quadratic_damping": self.quadratic_damping.tolist(), "mass": self.mass,
                 "thrust": self.thrust.tolist(), "current_error": self.current_error.tolist(),
-                "noise_seed": self.noise_seed}
+                "noise_seed": self.noise_seed, "time_constant": self.time_constant,
+                "servo_rate": self.servo_rate}
 
 
 def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True, unit=None):
@@ -302,7 +319,10 @@ class Ensemble:
                     rng = np.random.default_rng(np.random.SeedSequence([p.noise_seed,
                                                                         _NOISE_STREAM]))
                     noise[k] = rng.standard_normal((steps, 12)) * sigma
-        return Truth(plant=plants, v_c=v_c, noise=noise)
+        t = vehicle.thrusters
+        tau_t = np.array([t.time_constant * p.time_constant for p in self.members])
+        servo_rate = np.array([t.max_rate * p.servo_rate for p in self.members])
+        return Truth(plant=plants, v_c=v_c, noise=noise, tau_t=tau_t, servo_rate=servo_rate)
 
     def thrust_factors(self):
         """(K, N) thrust-coefficient factors of the members."""

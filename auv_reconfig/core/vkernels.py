@@ -46,6 +46,14 @@ iterates until none of its lanes changes, lanes that converged (or never left
 the bounds, or finished their rollout) frozen, and a block whose lanes are all
 inside skips it.
 
+Each lane's thrust lag is its truth member's (rows C_EH, C_EF hold the lane's
+e^{−dt/2τ_T}, e^{−dt/τ_T}). Servo slews (``kernels`` module docstring), when a
+lane has initial angles, run lane by lane after the step's dynamics with the
+scalar kernel's own functions (``kernels.servo_step``, ``kernels.servo_matrices``)
+writing the rebuilt matrices into the lane's rows; a lane that has arrived gets
+its packed configuration's rows back, and a block with no slewing lane never
+enters that stage.
+
 Lanes that finish (diverged or stopped at ``ise_limit``) write their results at
 once and are reset to their initial state, so they keep computing finite
 numbers that no longer count; a block whose lanes have all finished stops.
@@ -72,6 +80,7 @@ from llvmlite import ir as llvm_ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from . import kernels
 from .kernels import (
     DIVERGENCE_ERROR,
     DIVERGENCE_SPEED,
@@ -778,11 +787,11 @@ def _rk_first(S):  # noqa: N803
 
 
 @nb.njit(**JIT)
-def _rk_mid(S, e, h):  # noqa: N803
-    """RK4 stage 2 or 3: k at XT with τ(e); KS += 2k; XT = x + h k."""
+def _rk_mid(S, h):  # noqa: N803
+    """RK4 stage 2 or 3: k at XT with τ(dt/2) (the lane's lag); KS += 2k; XT = x + h k."""
     for b in range(W):
         _trig(S, b, XT, TRX)
-        _derivative(S, b, XT, TRX, e)
+        _derivative(S, b, XT, TRX, S[b + C_EH])
         for i in range(12):
             o = b + i * W
             S[o + KS] = S[o + KS] + 2.0 * S[o + D]
@@ -793,10 +802,9 @@ def _rk_mid(S, e, h):  # noqa: N803
 def _rk_last(S):  # noqa: N803
     """RK4 stage 4 and the step: x += dt/6 (k1 + 2 k2 + 2 k3 + k4)."""
     dt = S[C_DT]
-    ef = S[C_EF]
     for b in range(W):
         _trig(S, b, XT, TRX)
-        _derivative(S, b, XT, TRX, ef)
+        _derivative(S, b, XT, TRX, S[b + C_EF])
         for i in range(12):
             o = b + i * W
             S[o + X] = S[o + X] + dt / 6.0 * (S[o + KS] + S[o + D])
@@ -808,14 +816,61 @@ def _lag_and_check(S, nt):  # noqa: N803
     n = len(nt)
     rows = _nrows(n)
     eff, rt, ru = rows[2], rows[8], rows[9]
-    ef = S[C_EF]
     new = 0
     for b in range(W):
+        ef = S[b + C_EF]
         for j in range(n):
             a = S[b + eff + j * W] * S[b + ru + j * W]
             S[b + rt + j * W] = a + (S[b + rt + j * W] - a) * ef
         new += _check(S, b) != 0.0
     return new
+
+
+@nb.njit(**JIT)
+def _slew_put(S, b, n, rows, Bt, Ba, Pm, H, wdof):  # noqa: N803
+    """Lane b's allocation and truth matrices of this step's angles into their rows (as packed)."""
+    pm, bw, bt, h = rows[4], rows[5], rows[6], rows[7]
+    for i in range(n):
+        for j in range(6):
+            S[b + pm + (i * 6 + j) * W] = Pm[i, j]
+    for j in range(6):
+        for i in range(n):
+            S[b + bw + (j * n + i) * W] = Ba[j, i] * wdof[j] * wdof[j]
+    for i in range(6):
+        for j in range(n):
+            S[b + bt + (i * n + j) * W] = Bt[i, j]
+    for i in range(n):
+        for j in range(n):
+            S[b + h + (i * n + j) * W] = H[i, j]
+
+
+@nb.njit(**JIT)
+def _slew(S, nt, lpb, ang, tgt, kef, lim, on, gain, pos, wdof, Bt, Ba, Pm, H, idx, rhs, L, y,  # noqa: N803
+          first):
+    """Servo slews of the block's slewing lanes (``kernels`` module docstring).
+
+    ``first``: build the matrices of the initial angles. Otherwise advance the angles
+    one step (``kernels.servo_step``) and rebuild the matrices (``kernels.servo_matrices``),
+    or, for a lane that has arrived, put back its configuration's own rows from
+    ``lpb`` (its block's packed parameters). One lane at a time, in scalars: the same
+    functions as the scalar kernel, so the same numbers. Returns the lanes still slewing.
+    """
+    n = len(nt)
+    rows = _nrows(n)
+    umin, pm, h = rows[0], rows[4], rows[7]
+    left = 0
+    for b in range(W):
+        if not on[b]:
+            continue
+        if not first and kernels.servo_step(ang[b], tgt[b], gain, lim[b], 2 * n):
+            on[b] = False
+            for r in range(pm, h + n * n * W, W):
+                S[b + r] = lpb[NPF - NSR + r - umin + b]
+            continue
+        kernels.servo_matrices(ang[b], n, pos, wdof, kef[b], Bt, Ba, Pm, H, idx, rhs, L, y)
+        _slew_put(S, b, n, rows, Bt, Ba, Pm, H, wdof)
+        left += 1
+    return left
 
 
 @nb.njit(**JIT)
@@ -857,7 +912,8 @@ PROF_FIELDS = 8
 
 # -- one block over the whole task -------------------------------------------------------------
 @nb.njit(**JIT)
-def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
+def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof, lag, sv, pos, wdof,  # noqa: C901
+           tau_s):
     n = len(nt)
     umin, _, _, t0, _, _, _, _, rt, ru, _, rst, _, _, _, _, end = _nrows(n)
     S = np.empty(end)  # noqa: N806
@@ -865,6 +921,9 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
         v = sh[k]
         for b in range(W):
             S[k * W + b] = v
+    for b in range(W):  # the lane's member's thrust lag
+        S[C_EH + b] = lag[blk * W + b, 0]
+        S[C_EF + b] = lag[blk * W + b, 1]
     for k in range(NPF - NSR):
         S[NSR + k] = lp[blk, k]
     for k in range(rt - umin):
@@ -886,8 +945,30 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
     noisy = noise.shape[1] > 0
     timed = prof.shape[0] > 0
     dt = S[C_DT]
-    eh = S[C_EH]
     c0 = c1 = 0
+    # Servo slews: lanes whose thrusters start at other angles than their configuration's.
+    on = np.zeros(W, dtype=np.bool_)
+    for b in range(W):
+        on[b] = sv[blk * W + b, 5 * n + 1] != 0.0
+    slewing = np.any(on)
+    m = n if slewing else 0
+    ang, tgt = np.empty((W, 2 * m)), np.empty((W, 2 * m))
+    kef, lim = np.empty((W, m)), np.empty(W)
+    s_bt, s_ba, s_pm = np.empty((6, m)), np.empty((6, m)), np.empty((m, 6))
+    s_h, s_l = np.empty((m, m)), np.empty((m, m))
+    s_idx, s_rhs, s_y = np.empty(m, dtype=np.int64), np.empty(m), np.empty(m)
+    gain = 1.0 - math.exp(-dt / tau_s)
+    if slewing:
+        for b in range(W):
+            c = blk * W + b
+            for j in range(2 * n):
+                ang[b, j] = sv[c, j]
+                tgt[b, j] = sv[c, 2 * n + j]
+            for j in range(n):
+                kef[b, j] = sv[c, 4 * n + j]
+            lim[b] = sv[c, 5 * n]
+        _slew(S, nt, lp[blk], ang, tgt, kef, lim, on, gain, pos, wdof, s_bt, s_ba, s_pm, s_h,
+              s_idx, s_rhs, s_l, s_y, True)
     for s in range(steps):
         if timed:
             c0 = _cycles()
@@ -924,10 +1005,13 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
             prof[blk, PROF_METRICS] += c0 - c1
         _thrust_wrenches(S, nt)
         _rk_first(S)
-        _rk_mid(S, eh, 0.5 * dt)
-        _rk_mid(S, eh, dt)
+        _rk_mid(S, 0.5 * dt)
+        _rk_mid(S, dt)
         _rk_last(S)
         new = _lag_and_check(S, nt)
+        if slewing:
+            slewing = _slew(S, nt, lp[blk], ang, tgt, kef, lim, on, gain, pos, wdof, s_bt, s_ba,
+                            s_pm, s_h, s_idx, s_rhs, s_l, s_y, False) > 0
         if timed:
             c1 = _cycles()
             prof[blk, PROF_DYNAMICS] += c1 - c0
@@ -957,7 +1041,7 @@ def _block(blk, nt, lp, sh, ref, yaw, noise, out, final, prof):  # noqa: C901
 
 
 @nb.njit(parallel=True, **JIT)
-def _run(nt, lp, sh, ref, noise, out, final, prof):
+def _run(nt, lp, sh, ref, noise, out, final, prof, lag, sv, pos, wdof, tau_s):
     """All blocks of a call, in parallel over blocks."""
     # cos ψ_d, sin ψ_d of every step (libm, as the scalar kernel), once for all blocks.
     yaw = np.empty((ref.shape[0], 2))
@@ -965,7 +1049,8 @@ def _run(nt, lp, sh, ref, noise, out, final, prof):
         yaw[s, 0] = math.cos(ref[s, 5])
         yaw[s, 1] = math.sin(ref[s, 5])
     for blk in nb.prange(lp.shape[0]):
-        _block(np.int64(blk), nt, lp, sh, ref, yaw, noise, out, final, prof)
+        _block(np.int64(blk), nt, lp, sh, ref, yaw, noise, out, final, prof, lag, sv, pos, wdof,
+               tau_s)
 
 
 # -- the call ------------------------------------------------------------------------------------
@@ -978,7 +1063,10 @@ def param_rows(n):
 def pack_lanes(task, nominal, ctrl, truth, lanes, ise_limit):
     """The kernel's inputs: per-lane parameters (blocks, rows × BLOCK), shared scalars, reference.
 
-    Returns (lp, sh, ref, noise) with ``lp`` of shape (blocks, param_rows(n) · BLOCK).
+    Returns (lp, sh, ref, noise, lag, sv) with ``lp`` of shape (blocks, param_rows(n) ·
+    BLOCK); ``lag`` (blocks · BLOCK, 2): each lane's e^{−dt/2τ_T}, e^{−dt/τ_T} (its
+    member's thrust lag); ``sv`` (blocks · BLOCK, 5n + 2): each lane's initial angles,
+    target angles, known efficiencies, servo step bound ω_max dt and whether it slews.
     """
     n = lanes.B_alloc.shape[2]
     count = lanes.B_alloc.shape[0]
@@ -1023,12 +1111,21 @@ def pack_lanes(task, nominal, ctrl, truth, lanes, ise_limit):
     put(C_ILIM, ctrl.integral_limit)
     put(C_BOW, ctrl.bow)
     dt = float(task.dt)
-    put(C_DT, [dt, math.exp(-0.5 * dt / ctrl.tau_t), math.exp(-dt / ctrl.tau_t), ctrl.k_f,
-               ctrl.k_r, ctrl.heading_scale, ise_limit])
+    # C_EH, C_EF are per lane (the member's thrust lag, from ``lag``): NaN here.
+    put(C_DT, [dt, np.nan, np.nan, ctrl.k_f, ctrl.k_r, ctrl.heading_scale, ise_limit])
     ref = np.ascontiguousarray(np.concatenate([task.ref_p, task.ref_v, task.ref_a], axis=1),
                                dtype=float)
     noise = np.ascontiguousarray(truth.noise, dtype=float)
-    return lp, sh, ref, noise
+    per_member = np.array([[math.exp(-0.5 * dt / float(t)), math.exp(-dt / float(t))]
+                           for t in np.atleast_1d(truth.tau_t)])
+    lag = np.ascontiguousarray(per_member[k])
+    a0 = np.asarray(lanes.angles0, dtype=float)[idx]
+    target = np.asarray(lanes.angles, dtype=float)[idx]
+    slews = np.all(np.isfinite(a0), axis=1) & np.any(a0 != target, axis=1)
+    limit = np.asarray(truth.servo_rate, dtype=float)[k] * dt
+    sv = np.ascontiguousarray(np.hstack([a0, target, np.asarray(lanes.eff_known)[idx],
+                                         limit[:, None], slews[:, None]]), dtype=float)
+    return lp, sh, ref, noise, lag, sv
 
 
 def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof=None):
@@ -1044,11 +1141,14 @@ def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof
     count = lanes.B_alloc.shape[0]
     if count == 0:
         return
-    lp, sh, ref, noise = pack_lanes(task, nominal, ctrl, truth, lanes, float(ise_limit))
+    lp, sh, ref, noise, lag, sv = pack_lanes(task, nominal, ctrl, truth, lanes,
+                                             float(ise_limit))
     o = np.zeros((count, OUT_FIELDS))
     f = np.zeros((count, 12 + n + 6))
     timed = np.zeros((lp.shape[0] if prof is not None else 0, PROF_FIELDS))
-    _run((0,) * n, lp, sh, ref, noise, o, f, timed)
+    _run((0,) * n, lp, sh, ref, noise, o, f, timed, lag, sv,
+         np.ascontiguousarray(ctrl.positions, dtype=float),
+         np.ascontiguousarray(ctrl.wdof, dtype=float), float(ctrl.tau_s))
     if prof is not None:
         prof += timed.sum(axis=0)
     out[:count] = o

@@ -17,6 +17,19 @@ far the truth may be from it::
         velocity: 0.01           # m/s
         angular_rate_deg: 0.2
 
+Beside it a ``stress:`` block (``load_stress``) describes plants *beyond* the
+design block, for testing only: the same fields, each at least as wide as the
+design block's, plus factor ranges on the actuators' dynamics that no search
+varies::
+
+    stress:
+      added_mass: 0.3            # ± relative, as above (each >= the uncertainty block's)
+      ...
+      current_error: [0.2, 0.2, 0.0]
+      sensor_noise: {position: 0.02, attitude_deg: 0.4, velocity: 0.02, angular_rate_deg: 0.4}
+      thrust_time_constant: [0.5, 2.0]   # factor range on the thrust lag's time constant
+      servo_rate: [0.25, 1.0]            # factor range on the servos' rate limit
+
 A ``Perturbation`` is one truth plant inside that block (factors on the nominal
 parameters, a current error, a noise seed); an ``Ensemble`` is K of them,
 drawn from a seed (common random numbers: every candidate of one optimiser
@@ -82,10 +95,60 @@ class Uncertainty:
                     or np.any(np.asarray(self.current_error) > 0) or self.sensor_noise.any)
 
 
+@dataclass(frozen=True)
+class Stress:
+    """The ``stress:`` block: plants beyond the design block (module docstring).
+
+    ``block`` has the uncertainty block's fields (each half-width at least the
+    design block's); ``time_constant`` and ``servo_rate`` are (low, high) factor
+    ranges on the thrust lag's time constant and on the servos' rate limit.
+    """
+
+    block: Uncertainty = Uncertainty()
+    time_constant: tuple = (1.0, 1.0)
+    servo_rate: tuple = (1.0, 1.0)
+
+
+_STRESS_FIELDS = _FIELDS | {"thrust_time_constant", "servo_rate"}
+
+
 def load_uncertainty(f):
     """Read a vehicle file's ``uncertainty`` block (a ``schema.Fields`` view)."""
     f.reject_unknown(_FIELDS)
     return _load_block(f)
+
+
+def load_stress(f, design):
+    """Read a vehicle file's ``stress`` block (a ``schema.Fields`` view); None when absent.
+
+    ``design`` is the vehicle's uncertainty block: every half-width of the stress
+    block must be at least its own (ValueError naming the field otherwise).
+    """
+    if not f.data:
+        return None
+    f.reject_unknown(_STRESS_FIELDS)
+    block = _load_block(f)
+    for g in _GROUPS:
+        if getattr(block, g) < getattr(design, g):
+            raise f.error(g, f"must be at least the uncertainty block's ±{getattr(design, g):g} "
+                          "(the stress set lies beyond the design block)", getattr(block, g))
+    if np.any(np.asarray(block.current_error) < np.asarray(design.current_error)):
+        raise f.error("current_error", "must be at least the uncertainty block's "
+                      f"{list(design.current_error)} m/s on each axis",
+                      list(block.current_error))
+    for name in ("position", "attitude", "velocity", "angular_rate"):
+        if getattr(block.sensor_noise, name) < getattr(design.sensor_noise, name):
+            key = name + ("_deg" if name in ("attitude", "angular_rate") else "")
+            raise f.error(f"sensor_noise.{key}", "must be at least the uncertainty block's",
+                          f.sub("sensor_noise").raw(key, 0.0))
+    ranges = {}
+    for key, hi in (("thrust_time_constant", 20.0), ("servo_rate", 100.0)):
+        lo_f, hi_f = f.vector(key, 2, (1.0, 1.0), lo=0.01, hi=hi)
+        if lo_f > hi_f:
+            raise f.error(key, "needs [low, high] factors with low <= high", [lo_f, hi_f])
+        ranges[key] = (lo_f, hi_f)
+    return Stress(block=block, time_constant=ranges["thrust_time_constant"],
+                  servo_rate=ranges["servo_rate"])
 
 
 def _load_block(f):

@@ -23,7 +23,7 @@ import numpy as np
 from .math3d import J, Rzyx, Smtrx, m2c
 from .schema import ConfigError, Fields, load_yaml
 from .thrusters import ThrusterSet, load_thrusters
-from .uncertainty import Uncertainty, load_uncertainty
+from .uncertainty import Stress, Uncertainty, load_stress, load_uncertainty
 
 GRAVITY = 9.81  # m/s^2
 RHO_SEAWATER = 1026.0  # kg/m^3
@@ -56,6 +56,7 @@ class Vehicle:
     baseline: str = ""
     search: dict = field(default_factory=dict)
     uncertainty: Uncertainty = Uncertainty()  # how far the truth may be from this model
+    stress: Stress = None  # plants beyond that, for testing only (None: no stress block)
     bow: np.ndarray = field(default_factory=lambda: np.zeros(3))  # body point reported too, m
     # |w| bound of the control law's integral acceleration, m/s^2 (3) and rad/s^2 (3)
     integral_limit: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_INTEGRAL_LIMIT))
@@ -168,7 +169,7 @@ _VEHICLE_FIELDS = {
     "name", "description", "source", "mass", "displaced_volume", "rho", "r_g", "r_b",
     "inertia", "added_mass", "linear_damping", "quadratic_damping", "allocation_weights",
     "thruster_model", "thrusters", "configurations", "baseline", "search", "uncertainty",
-    "bow", "control",
+    "stress", "bow", "control",
 }
 _CONTROL_FIELDS = {"integral_limit"}
 
@@ -183,6 +184,7 @@ def load_vehicle(path):
     thrusters = load_thrusters(f)
     control = f.sub("control", {})
     control.reject_unknown(_CONTROL_FIELDS)
+    uncertainty = load_uncertainty(f.sub("uncertainty", {}))
     vehicle = Vehicle(
         name=f.str("name"),
         # Bounds: physically plausible for anything from a 100 g model to a 100 t vehicle.
@@ -199,7 +201,8 @@ def load_vehicle(path):
                                              lo=0.0, hi=1e3)),
         rho=f.float("rho", RHO_SEAWATER, lo=900.0, hi=1100.0),
         source=str(path),
-        uncertainty=load_uncertainty(f.sub("uncertainty", {})),
+        uncertainty=uncertainty,
+        stress=load_stress(f.sub("stress", {}), uncertainty),
         bow=np.array(f.vector("bow", 3, [0.0, 0.0, 0.0], lo=-50.0, hi=50.0)),
         integral_limit=np.array(control.vector("integral_limit", 6,
                                                list(DEFAULT_INTEGRAL_LIMIT), lo=0.0, hi=10.0)),

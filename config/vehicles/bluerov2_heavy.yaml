@@ -29,6 +29,16 @@ uncertainty:
   thrust_coefficient: 0.1
   current_error: [0.1, 0.1, 0.0]
   sensor_noise: {position: 0.01, attitude_deg: 0.2, velocity: 0.01, angular_rate_deg: 0.2}
+stress:                           # beyond that block, for testing only (see rsm.yaml)
+  added_mass: 0.3
+  linear_damping: 0.3
+  quadratic_damping: 0.3
+  mass: 0.1
+  thrust_coefficient: 0.15
+  current_error: [0.2, 0.2, 0.0]
+  sensor_noise: {position: 0.02, attitude_deg: 0.4, velocity: 0.02, angular_rate_deg: 0.4}
+  thrust_time_constant: [0.5, 2.0]
+  servo_rate: [0.25, 1.0]
 thruster_model:
   max_forward: 51.5               # N, T200 at 16 V
   max_reverse: 40.2               # N

@@ -41,6 +41,25 @@ uncertainty:
     attitude_deg: 0.2
     velocity: 0.01                # m/s
     angular_rate_deg: 0.2
+# Plants beyond that block, for testing only (no search sees them): how a design degrades
+# outside what it was tuned for. Identification errors of 30 % in added mass and damping,
+# 10 % in mass and in the thrust map, a current estimate off by 0.2 m/s per axis, twice the
+# sensor noise, a thrust lag half or twice as long and servos down to a quarter of their
+# rated speed (a loaded or worn servo).
+stress:
+  added_mass: 0.3
+  linear_damping: 0.3
+  quadratic_damping: 0.3
+  mass: 0.1
+  thrust_coefficient: 0.1
+  current_error: [0.2, 0.2, 0.0]
+  sensor_noise:
+    position: 0.02
+    attitude_deg: 0.4
+    velocity: 0.02
+    angular_rate_deg: 0.4
+  thrust_time_constant: [0.5, 2.0]   # factor range on time_constant
+  servo_rate: [0.25, 1.0]            # factor range on max_rate_deg
 # Four thrusters reach at most four DOF: weigh surge, sway, heave, yaw; roll and pitch
 # are left mostly to the restoring moment.
 allocation_weights: [1.0, 1.0, 1.0, 0.3, 0.3, 1.0]

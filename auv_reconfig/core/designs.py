@@ -8,20 +8,32 @@
   found with the same method and the same total budget as per-task
   reconfiguration: each candidate costs one rollout per task, so population ×
   generations candidates = the per-task runs' evaluations);
+* ``optimize_joint``: one set of thruster angles for the whole mission with
+  gains, integral gains and tracking point per task, searched together (the
+  best a vehicle with fixed thrusters can do when it may switch gains per task;
+  see its docstring for the formulation);
 * ``test_set`` / ``score_design``: every corner of the vehicle's uncertainty
   block plus uniform random draws (with sensor noise) from a seed no search
-  used, and a design's nominal and test-set figures on each task.
+  used, and a design's nominal and test-set figures on each task;
+* ``stress_set`` / ``sweep``: plants beyond the design block (the vehicle's
+  ``stress:`` block: wider parameter errors, a longer or shorter thrust lag,
+  slower servos, flown with the servo slew from the previous task's angles),
+  and one uncertainty axis at a time pushed out in steps, to find which axis
+  breaks a design first.
 """
 
 import dataclasses
+import itertools
+import math
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 from pymoo.core.evaluator import Evaluator
 from pymoo.core.population import Population
 from pymoo.problems.static import StaticProblem
 
-from .configuration import PropulsionConfig, SearchBounds
+from .configuration import GENOME_EXTRA, PropulsionConfig, SearchBounds
 from .optimizer import (
     OptimizationResult,
     Scorer,
@@ -29,13 +41,22 @@ from .optimizer import (
     _elite,
     _problem,
     _Space,
+    lane_objectives,
     latin_hypercube,
     optimize,
     validating,
 )
-from .uncertainty import Ensemble, corners
+from .uncertainty import Ensemble, Perturbation, SensorNoise, corners, draw
 
 TEST_SEED = 424242  # the held-out draws' seed: no search uses it
+STRESS_SEED = 737373  # the stress set's seed: no search uses it either
+STRESS_PERCENTILE = 95.0
+# Axes of ``sweep``, in the order of the uncertainty block, and the levels: fractions of the
+# stress block's extent on that axis (1: its edge; 2: twice as far out).
+SWEEP_AXES = ("added_mass", "linear_damping", "quadratic_damping", "mass", "thrust_coefficient",
+              "current_error", "sensor_noise", "thrust_time_constant", "servo_rate")
+SWEEP_LEVELS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
+SWEEP_NOISE_SEEDS = 4
 
 
 def held(vehicle, config, genes="angles"):
@@ -118,6 +139,133 @@ def optimize_static(vehicle, tasks, current, settings, progress=None):
                               best_ensemble=None, current_ensemble=None)
 
 
+@dataclass
+class JointResult:
+    """What ``optimize_joint`` found: one configuration per task, all with the same angles."""
+
+    configs: tuple  # PropulsionConfig per task, in the tasks' order
+    history: list = field(default_factory=list)  # best summed J after each generation
+    evaluations: int = 0  # candidate-task rollouts (each on the task's K plants)
+    generations_done: int = 0
+    wall_time: float = 0.0  # s
+
+
+class _JointSpace:
+    """Genes of a joint design: 2N shared angles, then the 21 other genes of every task.
+
+    ``full(z)`` gives the per-task genome rows: a list over tasks of (P, 2N + 21).
+    """
+
+    def __init__(self, bounds, template, n, tasks):
+        a = 2 * n
+        self.n, self.tasks = n, tasks
+        self.lower = np.r_[bounds.lower[:a], np.tile(bounds.lower[a:], tasks)]
+        self.upper = np.r_[bounds.upper[:a], np.tile(bounds.upper[a:], tasks)]
+        self.template = np.clip(template, self.lower, self.upper)
+        self.free = self.upper > self.lower
+
+    def joint(self, rows):
+        """The joint genome of per-task genome rows (tasks, 2N + 21) sharing their angles."""
+        a = 2 * self.n
+        return np.r_[rows[0][:a], np.concatenate([r[a:] for r in rows])]
+
+    def full_joint(self, z):
+        x = np.repeat(self.template[None], z.shape[0], axis=0)
+        x[:, self.free] = z
+        return x
+
+    def reduce(self, x):
+        return np.clip(np.atleast_2d(x), self.lower, self.upper)[:, self.free]
+
+    def per_task(self, x):
+        """Per-task genome rows of joint genomes ``x`` (P, D): list of (P, 2N + 21)."""
+        a = 2 * self.n
+        return [np.hstack([x[:, :a], x[:, a + t * GENOME_EXTRA:a + (t + 1) * GENOME_EXTRA]])
+                for t in range(self.tasks)]
+
+
+def optimize_joint(vehicle, tasks, starts, settings, progress=None):
+    """One angle set for the mission and per-task gains, optimised together.
+
+    Formulation: a joint genome, the 2N thruster angles shared by every task and
+    the 21 other genes (K_p, K_d, K_i ratio, r_p) once per task; a candidate's
+    objective is the sum over tasks of its robust objective on that task, each
+    task flown with the shared angles and its own gains (so the per-task gain
+    blocks are separable given the angles, and the angles are chosen knowing the
+    gains will be re-tuned). The same GA operators, ensembles and final
+    validation on every corner as ``optimize_static``, and its budget:
+    ``population`` × ``generations`` candidates, each one rollout per task.
+    The alternative, a GA over angles whose objective is a gain search per task,
+    needs that whole budget for every angle candidate.
+
+    ``starts`` are warm starts, each one configuration per task with the same
+    angles (for example the static design's angles with per-task re-tuned gains):
+    they seed the population and compete in the final choice, so the answer is
+    never worse than the best of them on the selection score. Returns a JointResult.
+    """
+    t0 = time.perf_counter()
+    n = vehicle.thrusters.n
+    a = 2 * n
+    if not starts:
+        raise ValueError("starts: needs at least one warm start (a configuration per task)")
+    scorers = [Scorer(vehicle, t, settings) for t in tasks]
+    rows0 = []
+    for k, start in enumerate(starts):
+        if len(start) != len(tasks):
+            raise ValueError(f"starts[{k}]: needs one configuration per task ({len(tasks)}), "
+                             f"got {len(start)}")
+        x = [c.to_vector() for c in start]
+        if any(not np.array_equal(r[:a], x[0][:a]) for r in x):
+            raise ValueError(f"starts[{k}]: the tasks' configurations must share their angles")
+        rows0.append(x)
+    space = _JointSpace(vehicle.search, np.r_[rows0[0][0][:a], np.concatenate(
+        [r[a:] for r in rows0[0]])], n, len(tasks))
+    seeds = space.reduce(np.array([space.joint(x) for x in rows0]))[:settings.population]
+    rng = np.random.default_rng(settings.seed)
+    z0 = seeds if len(seeds) >= settings.population else np.vstack(
+        [seeds, latin_hypercube(space, settings.population - len(seeds), rng)])
+    problem = _problem(int(space.free.sum()), space)
+    algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+
+    def total(x, ensembles=None):
+        parts = space.per_task(x)
+        if ensembles is None:
+            return np.sum([s.objectives(p)[2] for s, p in zip(scorers, parts, strict=True)],
+                          axis=0)
+        return np.sum([[e.objective for e in s.ensemble_fitness(p, ens)]
+                       for s, p, ens in zip(scorers, parts, ensembles, strict=True)], axis=0)
+
+    archive_z, archive_f, history = [], [], []
+    for generation in range(settings.generations):
+        pop = algorithm.ask()
+        z = pop.get("X")
+        f = total(space.full_joint(z))
+        Evaluator().eval(StaticProblem(problem, F=f[:, None]), pop)
+        algorithm.tell(infills=pop)
+        archive_z.append(z)
+        archive_f.append(f)
+        history.append(float(np.min(np.concatenate(archive_f))))
+        if progress is not None:
+            progress(generation + 1, settings.generations, 0, None)
+    all_z, all_f = np.vstack(archive_z), np.concatenate(archive_f)
+    wide = validating(settings, vehicle)
+    k = settings.elite if wide else 1
+    rows = np.vstack([space.full_joint(seeds), space.full_joint(_elite(all_z, all_f, k))])
+    if wide:
+        cs = corners(vehicle.uncertainty, n)
+        score = total(rows, [Ensemble.of((*s.ensemble.members, *cs), s.ensemble.noise)
+                             for s in scorers])
+    else:
+        score = total(rows)
+    best = rows[int(np.argmin(score))]
+    configs = tuple(PropulsionConfig.from_vector(p[0], n, name=f"{t.name}_joint")
+                    for p, t in zip(space.per_task(best[None]), tasks, strict=True))
+    return JointResult(configs=configs, history=history,
+                       evaluations=sum(s.evaluations for s in scorers),
+                       generations_done=settings.generations,
+                       wall_time=time.perf_counter() - t0)
+
+
 def test_set(vehicle, draws=32, seed=TEST_SEED):
     """Unseen plants: every corner of the block and ``draws`` uniform draws with noise."""
     random = Ensemble.draw(vehicle, draws, seed=seed, sampling="uniform")
@@ -125,26 +273,174 @@ def test_set(vehicle, draws=32, seed=TEST_SEED):
                        vehicle.uncertainty.sensor_noise)
 
 
-def score_design(vehicle, task, config, settings, tests):
-    """A design's figures on ``task``: nominal, and over the plants of ``tests``.
+def stress_set(vehicle, draws=192, seed=STRESS_SEED):
+    """Plants beyond the design block: ``draws`` uniform draws inside the vehicle's ``stress:``.
+
+    Every factor uniform in its range independently per DOF and thruster, each
+    current-error axis uniform within ± its bound, the thrust-lag and servo-rate
+    factors log-uniform in their ranges, sensor noise at the stress block's σ.
+    From their own seed, which no search uses; None when the vehicle has no
+    stress block.
+    """
+    stress = vehicle.stress
+    if stress is None:
+        return None
+    n = vehicle.thrusters.n
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x57E55]))
+    members = []
+    for _ in range(draws):
+        p = draw(stress.block, n, rng, "uniform")
+        tc, sr = (float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+                  for lo, hi in (stress.time_constant, stress.servo_rate))
+        members.append(dataclasses.replace(p, time_constant=tc, servo_rate=sr))
+    return Ensemble.of(members, stress.block.sensor_noise)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One uncertainty axis at a time pushed beyond the design block (``sweep``).
+
+    ``exact`` holds every plant of every axis but sensor noise (exact sensors);
+    ``noisy`` one ensemble per level of the noise axis; ``index`` maps
+    (axis, level) to (ensemble key, member indices): "exact" or the noise level.
+    ``values`` maps (axis, level) to a short text of how far out that is.
+    """
+
+    exact: Ensemble
+    noisy: dict
+    index: dict
+    values: dict
+    levels: tuple
+
+
+def sweep(vehicle, levels=SWEEP_LEVELS):
+    """One axis at a time (``SWEEP_AXES``), at ``levels`` × the stress block's extent on it.
+
+    A parameter group at level λ: every DOF (or thruster) at 1 ± λ h (two plants);
+    the current error: the corners and the axis points of ± λ × its bound; the
+    sensor noise: λ × its σ (``SWEEP_NOISE_SEEDS`` noise seeds); the thrust lag and
+    the servo rate: their range's ends raised to λ (factors lo^λ and hi^λ). The
+    other axes stay nominal. None when the vehicle has no stress block.
+    """
+    stress = vehicle.stress
+    if stress is None:
+        return None
+    n = vehicle.thrusters.n
+    b = stress.block
+    exact, index, values, noisy = [], {}, {}, {}
+
+    def add(key, plants):
+        index[key] = ("exact", list(range(len(exact), len(exact) + len(plants))))
+        exact.extend(plants)
+
+    for lam in levels:
+        for g in SWEEP_AXES[:5]:
+            h = getattr(b, g)
+            kw = "thrust" if g == "thrust_coefficient" else g
+            add((g, lam), [Perturbation.from_factors(n, **{kw: 1.0 + sign * lam * h})
+                           for sign in (-1.0, 1.0)] if h > 0 else [])
+            values[(g, lam)] = f"±{100 * lam * h:.0f} %"
+        bound = lam * np.asarray(b.current_error, dtype=float)
+        axes = [i for i in range(3) if bound[i] > 0]
+        errs = []
+        for signs in itertools.product((-1.0, 1.0), repeat=len(axes)):
+            e = np.zeros(3)
+            e[axes] = np.array(signs) * bound[axes]
+            errs.append(e)
+        for i in axes:
+            for sign in (-1.0, 1.0):
+                e = np.zeros(3)
+                e[i] = sign * bound[i]
+                errs.append(e)
+        add(("current_error", lam), [Perturbation.from_factors(n, current_error=e)
+                                     for e in errs] if axes else [])
+        values[("current_error", lam)] = f"±{lam * max(b.current_error):.3g} m/s"
+        sn = b.sensor_noise
+        noise = SensorNoise(sn.position * lam, sn.attitude * lam, sn.velocity * lam,
+                            sn.angular_rate * lam)
+        noisy[lam] = Ensemble.of([dataclasses.replace(Perturbation.nominal(n), noise_seed=k)
+                                  for k in range(SWEEP_NOISE_SEEDS)], noise)
+        index[("sensor_noise", lam)] = (lam, list(range(SWEEP_NOISE_SEEDS)))
+        values[("sensor_noise", lam)] = (f"σ {100 * noise.position:.2g} cm, "
+                                         f"{math.degrees(noise.attitude):.2g}°")
+        for name, (lo, hi), key in (("time_constant", stress.time_constant,
+                                     "thrust_time_constant"),
+                                    ("servo_rate", stress.servo_rate, "servo_rate")):
+            factors = sorted({lo ** lam, hi ** lam} - {1.0})
+            add((key, lam), [Perturbation.from_factors(n, **{name: f}) for f in factors])
+            values[(key, lam)] = " / ".join(f"×{f:.2g}" for f in factors) or "×1"
+    return Sweep(exact=Ensemble.of(exact), noisy=noisy, index=index, values=values,
+                 levels=tuple(levels))
+
+
+def _rollout_figures(s, x, ensemble, angles0):
+    """(rms, rms_bow, energy, J, lost) per plant of ``ensemble`` for genome row ``x``."""
+    r = s.rollout.run(x, ensemble=ensemble, angles0=angles0)
+    _, _, total, lost, energy = lane_objectives(r, s.rollout.steps, s.settings)
+    return r.rms, r.rms_bow, energy, total, lost
+
+
+def score_design(vehicle, task, config, settings, tests, stress=None, angles0=None):
+    """A design's figures on ``task``: nominal, over the plants of ``tests`` and of ``stress``.
 
     Returns a JSON-ready dict: nominal RMS (tracking point and bow), energy and
-    objective; the test set's mean and worst RMS, worst bow RMS, mean energy and
-    the number of plants on which control was lost.
+    objective; the test set's mean and worst RMS, worst bow RMS, mean energy,
+    mean objective and the number of plants on which control was lost. With a
+    ``stress`` ensemble (``stress_set``) also its mean, 95th-percentile and worst
+    RMS, worst bow RMS, mean energy, mean objective and lost plants, flown from the
+    thruster angles ``angles0`` (2N,) rad (the previous task's: the servos slew at
+    each plant's rate; None: the design's own angles from t = 0). The nominal and
+    test-set figures always hold the angles from t = 0.
     """
     s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
     x = config.to_vector()[None]
     nom = s.fitness(x)[0]
-    r = s.rollout.run(x, ensemble=tests)
-    from .optimizer import lane_objectives
+    rms, bow, energy, total, lost = _rollout_figures(s, x, tests, None)
+    row = {"nominal_rms": nom.rms, "nominal_rms_bow": nom.rms_bow,
+           "nominal_energy": nom.energy, "objective": nom.objective, "nominal_lost": nom.lost,
+           "test_mean_rms": float(rms.mean()), "test_worst_rms": float(rms.max()),
+           "test_worst_rms_bow": float(bow.max()),
+           "test_mean_energy": float(energy.mean()),
+           "test_mean_objective": float(np.mean(total)), "test_plants": int(rms.size),
+           "lost": int(lost.sum()), "lost_control": bool(lost.any())}
+    if stress is not None:
+        rms, bow, energy, total, lost = _rollout_figures(s, x, stress, angles0)
+        row.update(stress_mean_rms=float(rms.mean()),
+                   stress_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
+                   stress_worst_rms=float(rms.max()), stress_worst_rms_bow=float(bow.max()),
+                   stress_mean_energy=float(energy.mean()),
+                   stress_mean_objective=float(np.mean(total)),
+                   stress_plants=int(rms.size), stress_lost=int(lost.sum()),
+                   stress_lost_plants=[int(i) for i in np.flatnonzero(lost)],
+                   stress_slew=angles0 is not None and bool(np.any(
+                       np.asarray(angles0) != x[0, :2 * vehicle.thrusters.n])))
+    return row
 
-    _, _, _, lost, energy = lane_objectives(r, s.rollout.steps, s.settings)
-    return {"nominal_rms": nom.rms, "nominal_rms_bow": nom.rms_bow,
-            "nominal_energy": nom.energy, "objective": nom.objective,
-            "test_mean_rms": float(r.rms.mean()), "test_worst_rms": float(r.rms.max()),
-            "test_worst_rms_bow": float(r.rms_bow.max()),
-            "test_mean_energy": float(energy.mean()), "test_plants": int(r.rms.size),
-            "lost": int(lost.sum()), "lost_control": bool(lost.any())}
+
+def plant_objectives(vehicle, task, config, settings, ensemble, angles0=None):
+    """The objective J of ``config`` on each plant of ``ensemble`` (K,), as a search scores it."""
+    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
+    return _rollout_figures(s, config.to_vector()[None], ensemble, angles0)[3]
+
+
+def score_sweep(vehicle, task, config, settings, plan, angles0=None):
+    """A design's figures on every (axis, level) of a ``sweep`` plan on ``task``.
+
+    Returns ``{axis: {level: {"lost": plants lost, "plants": count, "worst_rms": m}}}``
+    (levels as text keys), flown from ``angles0`` as in ``score_design``.
+    """
+    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
+    x = config.to_vector()[None]
+    runs = {"exact": _rollout_figures(s, x, plan.exact, angles0)}
+    for lam, ens in plan.noisy.items():
+        runs[lam] = _rollout_figures(s, x, ens, angles0)
+    out = {}
+    for (axis, lam), (key, members) in plan.index.items():
+        rms, _, _, _, lost = runs[key]
+        out.setdefault(axis, {})[f"{lam:g}"] = {
+            "lost": int(lost[members].sum()), "plants": len(members),
+            "worst_rms": float(rms[members].max()) if members else 0.0}
+    return out
 
 
 def config_summary(config):
@@ -156,5 +452,6 @@ def config_summary(config):
             "tracking_point": np.round(config.tracking_point, 3).tolist()}
 
 
-__all__ = ["Population", "config_summary", "gains_only", "held", "optimize_static",
-           "score_design", "test_set"]
+__all__ = ["JointResult", "Population", "Sweep", "config_summary", "gains_only", "held",
+           "optimize_joint", "optimize_static", "plant_objectives", "score_design",
+           "score_sweep", "stress_set", "sweep", "test_set"]

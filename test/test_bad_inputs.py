@@ -319,6 +319,7 @@ REFUSED = [
     row(["results", "--seeds", "0"], "--seeds", "0"),
     row(["results", "--population", "x"], "--population", "'x'"),
     row(["results", "--draws", "-1"], "--draws", "-1"),
+    row(["results", "--stress-draws", "5000"], "--stress-draws", "5000"),
     row(["results", "--tasks", "nope", "--output-dir", "{tmp}/res"], "no task 'nope'",
         id="results --tasks unknown (before the study)"),
     row(["faults", "--real-time-factor", "-1"], "--real-time-factor", "-1"),

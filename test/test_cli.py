@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from auv_reconfig.core.configuration import load_configuration_file, resolve_configuration
+from auv_reconfig.core.designs import SWEEP_AXES
 from auv_reconfig.core.vehicle import load_vehicle
 
 REPO = Path(__file__).resolve().parent.parent
@@ -95,25 +96,37 @@ def test_results_study_writes_the_report_and_the_json(tmp_path):
     """The study at a tiny budget: every design and search, both files, the JSON's fields."""
     import json
 
-    proc = _cli("results", "--seeds", 1, "--compare-seeds", 2, "--population", 8,
-                "--generations", 2, "--ensemble", 2, "--draws", 2, "--output-dir", tmp_path)
+    proc = _cli("results", "--seeds", 2, "--compare-seeds", 2, "--population", 8,
+                "--generations", 2, "--ensemble", 2, "--draws", 2, "--stress-draws", 8,
+                "--output-dir", tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     text = (tmp_path / "reconfiguration.md").read_text()
     for name in ("transit", "survey", "hub_hover", "GA", "random", "CMA-ES", "DE",
                  "best static configuration", "Mann-Whitney", "In plain words",
-                 "Per-task reconfiguration against the best static design"):
+                 "Per-task reconfiguration against the best static design",
+                 "static angles, per-task gains (held)", "static angles, per-task gains (joint)",
+                 "Reorientation or gain scheduling?", "stress p95 rms cm",
+                 "Where the configurations stop holding", "What widening the design block costs"):
         assert name in text, name
     res = json.loads((tmp_path / "reconfiguration.json").read_text())
     for task in ("transit", "survey", "hub_hover"):
         designs = res["designs"][task]
         assert set(designs) >= {"rsm_fixed", "fixed_angles_tuned", "vectored_hand",
-                                "static_mission", "reconfigured_nominal",
-                                "reconfigured_robust"}
+                                "static_mission", "static_held", "static_joint",
+                                "reconfigured_nominal", "reconfigured_robust",
+                                "reconfigured_wide"}
         for row in designs.values():
             assert {"nominal_rms", "test_mean_rms", "test_worst_rms", "nominal_energy",
-                    "objective", "lost_control"} <= set(row)
+                    "objective", "lost_control", "stress_mean_rms", "stress_p95_rms",
+                    "stress_worst_rms", "stress_lost"} <= set(row)
             assert row["test_worst_rms"] >= row["test_mean_rms"] > 0
+            assert row["stress_plants"] == 8
         assert set(res["comparison"][task]["values"]) == {"GA", "CMA-ES", "DE", "random"}
-    assert set(res["mission_energy"]) >= {"static_mission", "reconfigured_robust"}
+    assert set(res["mission_energy"]) >= {"static_mission", "static_held", "static_joint",
+                                          "reconfigured_robust"}
+    shares = res["shares"]["nominal"]
+    for key in ("static_held", "static_joint"):
+        assert len(shares[key]["seeds"]) == 2 and {"best", "mean", "std"} <= set(shares[key])
+    assert set(res["breaks"]["reconfigured_robust"]) == set(SWEEP_AXES)
     png = (tmp_path / "convergence.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

@@ -36,6 +36,7 @@ from auv_reconfig.core.designs import (
     optimize_static,
     score_design,
     score_sweep,
+    slew_time,
     stress_set,
     sweep,
 )
@@ -161,7 +162,7 @@ def test_sweep_moves_one_axis_at_a_time():
     for axis in SWEEP_AXES:
         for lam in SWEEP_LEVELS:
             key, members = plan.index[(axis, lam)]
-            ens = plan.exact if key == "exact" else plan.noisy[key]
+            ens = {"exact": plan.exact, "servo": plan.servo}.get(key) or plan.noisy[key]
             for i in members:
                 p = ens.members[i]
                 moved = {"added_mass": not np.all(p.added_mass == 1),
@@ -181,28 +182,51 @@ def test_sweep_moves_one_axis_at_a_time():
     assert plan.noisy[0.5].noise.position == pytest.approx(0.5 * 0.02)
 
 
-def test_stress_columns_and_the_slew_is_paid_by_a_reconfigured_design(mission):
+def test_stress_columns_and_the_slew_without_waiting(mission):
     v = mission.vehicle
     task = mission.task("survey")
     settings = OptimizerSettings()
     tests, stress = held_out_set(v, 2), stress_set(v, 8)
     config = v.configuration("vectored_hand")
+    start = v.configuration("rsm_fixed")
+    a0 = np.r_[start.azimuth, start.elevation]
     still = score_design(v, task, config, settings, tests, stress)
     own = score_design(v, task, config, settings, tests, stress,
                        np.r_[config.azimuth, config.elevation])
-    slewed = score_design(v, task, config, settings, tests, stress,
-                          np.r_[v.configuration("rsm_fixed").azimuth,
-                                v.configuration("rsm_fixed").elevation])
+    slewed = score_design(v, task, config, settings, tests, stress, a0)
     for key in ("stress_mean_rms", "stress_p95_rms", "stress_worst_rms", "stress_lost",
                 "stress_plants", "stress_mean_energy"):
         assert key in still
     assert still["stress_plants"] == 8
     assert still["stress_mean_rms"] <= still["stress_p95_rms"] <= still["stress_worst_rms"]
-    assert own == still and not own["stress_slew"] and slewed["stress_slew"]
-    assert slewed["stress_mean_rms"] > still["stress_mean_rms"]
-    # The slew is only flown on the stress plants: the other figures are the same.
-    for key in ("objective", "test_mean_rms", "test_worst_rms", "lost"):
+    assert own == still and not own["slews"] and slewed["slews"]
+    # As the mission flies it (the servos have arrived) the start angles change nothing;
+    # without waiting the slew costs tracking.
+    for key in ("objective", "test_mean_rms", "lost", "stress_mean_rms", "stress_lost"):
         assert slewed[key] == still[key]
-    figures = score_sweep(v, task, config, settings, sweep(v))
+    assert slewed["nowait_mean_rms"] > still["stress_mean_rms"]
+    assert slewed["slew_deg"] == pytest.approx(90.0)
+    # 90 degrees at 60 deg/s is at least 1.5 s; a quarter of the speed at least 6 s.
+    assert 1.5 < slewed["slew_time_rated"] < slewed["slew_time_slowest"]
+    assert slewed["slew_time_slowest"] > 6.0
+    plan = sweep(v)
+    figures = score_sweep(v, task, config, settings, plan)
     assert set(figures) == set(SWEEP_AXES)
     assert all(set(f) == {f"{lam:g}" for lam in SWEEP_LEVELS} for f in figures.values())
+    # Without a slew the servo rate does not act.
+    assert all(f["lost"] == 0 for f in figures["servo_rate"].values())
+    slow = score_sweep(v, task, config, settings, plan, a0)["servo_rate"]
+    assert slow["2"]["worst_rms"] > figures["servo_rate"]["2"]["worst_rms"]
+
+
+def test_slew_time_follows_the_rate_limit(mission):
+    v = mission.vehicle
+    n = v.thrusters.n
+    a0, a1 = np.zeros(2 * n), np.zeros(2 * n)
+    a1[0] = np.radians(120.0)
+    t = slew_time(v, a0, a1, 0.05)
+    # Rate-limited at 60 deg/s for most of the way, then the first-order tail.
+    assert 2.0 < t < 2.0 + 6 * v.thrusters.servo_time_constant
+    # At half the speed the rate-limited part takes twice as long, the tail as long.
+    assert t + 1.5 < slew_time(v, a0, a1, 0.05, rate=0.5) < 2 * t
+    assert slew_time(v, a0, a0, 0.05) == 0.0

@@ -154,18 +154,19 @@ def _share(static, fixed, reconfigured):
 
 
 def _shares(per_seed, best):
-    """Gain scheduling vs reorientation: the shares per seed, their spread and the best's.
+    """Gain scheduling vs reorientation: the shares over the seeds, their spread and the best's.
 
     ``per_seed[design]`` is a list (over seeds) of summed objectives, ``best[design]``
     the design's summed objective (best of the restarts). For the held and the joint
     design: the share of the gap static → per-task reconfiguration that only
-    reorientation closes (1 − the share gain scheduling closes).
+    reorientation closes (1 − the share gain scheduling closes), for every
+    combination of one restart of each of the three designs (restarts of different
+    designs are not paired by their seed number: each is one draw of its method).
     """
     out = {}
     for key in ("static_held", "static_joint"):
-        seeds = [_share(s, f, r) for s, f, r in zip(per_seed["static_mission"], per_seed[key],
-                                                    per_seed["reconfigured_robust"],
-                                                    strict=True)]
+        seeds = [_share(s, f, r) for s in per_seed["static_mission"] for f in per_seed[key]
+                 for r in per_seed["reconfigured_robust"]]
         v = np.asarray(seeds, dtype=float)
         v = v[np.isfinite(v)]
         nan = float("nan")
@@ -206,9 +207,9 @@ def _stress_coordinates(stress, vehicle):
     """How far out each stress plant is on each axis, in [0, 1] of the stress block's extent.
 
     Parameter groups: the largest |factor − 1| over DOF (thrusters) over the half-width;
-    current error: |error| over the bound's norm; thrust lag and servo rate: |ln factor|
-    over the largest |ln| of their range. Sensor noise is the same on every plant.
-    Returns {axis: (K,) array}.
+    current error: |error| over the bound's norm; thrust lag: |ln factor| over the
+    largest |ln| of its range. Sensor noise is the same on every plant and the servo
+    rate does not act on a task flown as the mission flies it. Returns {axis: (K,) array}.
     """
     st = vehicle.stress
     b = st.block
@@ -223,8 +224,7 @@ def _stress_coordinates(stress, vehicle):
     norm = float(np.linalg.norm(b.current_error))
     out["current_error"] = np.array([np.linalg.norm(p.current_error) / norm if norm else 0.0
                                      for p in m])
-    for axis, attr, rng in (("thrust_time_constant", "time_constant", st.time_constant),
-                            ("servo_rate", "servo_rate", st.servo_rate)):
+    for axis, attr, rng in (("thrust_time_constant", "time_constant", st.time_constant),):
         top = max(abs(math.log(rng[0])), abs(math.log(rng[1])))
         out[axis] = np.array([abs(math.log(getattr(p, attr))) / top if top else 0.0
                               for p in m])
@@ -339,6 +339,9 @@ def study(args, log=print, mission=None):
         designs[t.name]["static_joint"] = c
     per_seed["static_joint"] = [[score_n[t.name](j.configs[i]) for j in joints]
                                 for i, t in enumerate(tasks)]
+    # Restarts whose answer is the held design itself (the search found nothing better).
+    joint_is_held = sum(all(np.array_equal(c.to_vector(), h.to_vector())
+                            for c, h in zip(j.configs, held, strict=True)) for j in joints)
     log("joint fixed-angle design found")
 
     table = {}
@@ -378,7 +381,9 @@ def study(args, log=print, mission=None):
                             for k in ("static_held", "static_joint")},
               "per_seed_objective": summed, "objective": best_sum,
               "test_mean_objective": best_test,
-              "significance": _significance(summed, per_plant)}
+              "significance": _significance(summed, per_plant),
+              "joint_restarts_answering_held": int(joint_is_held),
+              "joint_restarts": len(joints)}
     attribution = {}
     if stress is not None:
         coords = _stress_coordinates(stress, vehicle)
@@ -487,9 +492,11 @@ def _header(res, wall):
         "same rollouts). *Held*: the static design's angles, gains, integral gains and "
         "tracking point re-tuned per task by the robust GA at the per-task budget. *Joint*: "
         "one angle set and per-task gains in one genome (the angles shared, 21 genes per "
-        "task), the GA on the sum of the task objectives at the static design's budget, "
-        "started from the held design and the static one (so it never scores worse than "
-        "them on its selection plants); its search comes on top of theirs. *Stress block*: "
+        "task), the robust GA (with the per-task runs' scenario augmentation and corner "
+        "validation) on the sum of the task objectives at the static design's budget, its "
+        "first population the held and the static design and steps around them (so it never "
+        "scores worse than them on its selection plants); its search comes on top of "
+        "theirs. *Stress block*: "
         "per-task reconfiguration by the robust GA with the design block widened to the "
         "stress block below.",
         "",
@@ -514,11 +521,13 @@ def _header(res, wall):
             f"{100 * b['sensor_noise']['position']:.0f} cm / "
             f"{math.degrees(b['sensor_noise']['attitude']):.1f}°, thrust lag × "
             f"{st['thrust_time_constant'][0]:g}–{st['thrust_time_constant'][1]:g}, servo rate "
-            f"× {st['servo_rate'][0]:g}–{st['servo_rate'][1]:g}). On it every task after the "
-            "first starts from the previous task's thruster angles of the same design and the "
-            "servos slew (rate-limited first order, as the simulator's) to its own: a static "
-            "design does not move, a reconfigured one pays its slew; the first task's "
-            "configuration is set before departure.",
+            f"× {st['servo_rate'][0]:g}–{st['servo_rate'][1]:g}). Each task is flown as the "
+            "mission flies it: the supervisor starts a task once the servos have turned the "
+            "thrusters to its angles, so they hold from t = 0. A reconfigured design is also "
+            "flown without waiting: every task after the first starts with the previous "
+            "task's angles and the servos slewing (rate-limited first order, as the "
+            "simulator's) at the plant's servo rate; the first task's configuration is set "
+            "before departure.",
         ]
     lines += [
         "Lost control: diverged, RMS > 0.1 m, > 50 % of steps saturated, or |roll|, "
@@ -605,7 +614,7 @@ def _verdicts(res):
         plants = sum(res["designs"][t]["reconfigured_robust"]["test_plants"] for t in tasks)
         lost = {k: _sum(res, k, "lost") for k in SHARE_DESIGNS}
         j, h = n["static_joint"], n["static_held"]
-        seeds = len(j["seeds"])
+        seeds = len(sh["per_seed_objective"]["static_mission"])
         lines += [
             "**Reorientation or gain scheduling?** A vehicle with fixed thrusters can still "
             "switch gains per task. Summed nominal objective: static "
@@ -616,8 +625,9 @@ def _verdicts(res):
             f"{e['static_joint']['nominal']:.0f} and {e['reconfigured_robust']['nominal']:.0f}"
             " J. Of the gap between the static design and per-task reconfiguration, "
             f"reorientation accounts for {_fmt_share(j['best'])} beyond the joint fixed-angle "
-            f"design ({_fmt_share(j['mean'])} ± {_points(j['std'])} over {seeds} "
-            f"seeds, {_fmt_share(j['min'])}–{_fmt_share(j['max'])}) and "
+            f"design ({_fmt_share(j['mean'])} ± {_points(j['std'])} over the {len(j['seeds'])}"
+            f" combinations of the three designs' {seeds} restarts, "
+            f"{_fmt_share(j['min'])}–{_fmt_share(j['max'])}) and "
             f"{_fmt_share(h['best'])} beyond the held one ({_fmt_share(h['mean'])} ± "
             f"{_points(h['std'])}); gain scheduling closes the rest "
             f"({_fmt_share(1 - j['best'])} with the joint design). On the test set's mean "
@@ -636,6 +646,14 @@ def _verdicts(res):
                "is 0.1)" if seeds == 3 else "")
             + f". Who wins: {_winner_text(sig['static_joint'])}.",
             ""]
+        same = sh.get("joint_restarts_answering_held", 0)
+        if same:
+            lines += [
+                f"The joint search answered the held design itself in {same} of its "
+                f"{sh['joint_restarts']} restarts: the angle sets it found score better on its "
+                "own search plants but worse once every corner of the block is added, so at "
+                "this budget choosing the angles knowing the gains will be re-tuned buys "
+                "nothing over the static design's angles with re-tuned gains.", ""]
     return lines
 
 
@@ -677,12 +695,32 @@ def _stress_text(res):
     if far:
         lines += ["The lost stress plants lie furthest out, against the whole set, on: "
                   + "; ".join(far) + ".", ""]
+    slewing = [k for k in keys if any(res["designs"][t][k].get("slews") for t in tasks)]
+    if slewing:
+        lines += ["**Reconfiguring without waiting for the servos.** The mission starts a task "
+                  "only once the servos have turned the thrusters to its angles (the columns "
+                  "above); a slower servo then costs time between tasks. Started at once "
+                  "instead, the servos still slewing from the previous task's angles at each "
+                  "stress plant's rate:", "",
+                  "| design | task | largest angle change ° | slew s (rated / slowest servo) "
+                  "| stress lost, waiting | stress lost, not waiting | worst rms cm, not "
+                  "waiting |", "|---|---|---|---|---|---|---|"]
+        for k in slewing:
+            for t in tasks:
+                r = res["designs"][t][k]
+                if r.get("slews"):
+                    lines.append(f"| {labels[k]} | {t} | {r['slew_deg']:.0f} | "
+                                 f"{r['slew_time_rated']:.1f} / {r['slew_time_slowest']:.1f} | "
+                                 f"{r['stress_lost']} | {r['nowait_lost']} | "
+                                 f"{_cm(r['nowait_worst_rms'])} |")
+        lines.append("")
     lines += ["**Where the configurations stop holding.** One axis at a time, the others "
               "nominal, at levels "
               + ", ".join(f"{lam:g}" for lam in st["sweep_levels"])
               + " × the stress block's extent on that axis (servo-rate and lag factors: the "
-              "range's ends raised to the level; lost: plants lost over the tasks at the first "
-              "level that loses any):", "",
+              "range's ends raised to the level; the servo-rate axis flown without waiting for "
+              "the servos, the others as the mission flies them; lost: plants lost over the "
+              "tasks at the first level that loses any):", "",
               "| design | " + " | ".join(a.replace("_", " ") for a in SWEEP_AXES) + " |",
               "|---|" + "---|" * len(SWEEP_AXES)]
     for k in keys:
@@ -694,6 +732,9 @@ def _stress_text(res):
     for k in ("static_mission", "static_joint", "reconfigured_robust", "reconfigured_wide"):
         if k in res["breaks"]:
             axes, lam = _first_axis(res, k)
+            if "nominal" in res["breaks"][k].values():
+                plain.append(f"{labels[k]}: lost on the nominal plant already")
+                continue
             plain.append(f"{labels[k]}: " + (
                 ", ".join(a.replace("_", " ") for a in axes) + f" first, at {lam:g}×"
                 if axes else "no single axis up to "

@@ -17,9 +17,14 @@
   used, and a design's nominal and test-set figures on each task;
 * ``stress_set`` / ``sweep``: plants beyond the design block (the vehicle's
   ``stress:`` block: wider parameter errors, a longer or shorter thrust lag,
-  slower servos, flown with the servo slew from the previous task's angles),
-  and one uncertainty axis at a time pushed out in steps, to find which axis
-  breaks a design first.
+  slower servos, more sensor noise), and one uncertainty axis at a time pushed
+  out in steps, to find which axis breaks a design first. A task is flown as
+  the mission flies it: the supervisor waits until the servos have turned the
+  thrusters to the task's angles before the task starts (``sequencer``), so the
+  angles hold from t = 0 and a slower servo costs time, not tracking
+  (``slew_time``); a reconfigured design is also flown *without* waiting, its
+  servos slewing from the previous task's angles as the task starts (the
+  servo-rate axis acts there).
 """
 
 import dataclasses
@@ -33,6 +38,7 @@ from pymoo.core.evaluator import Evaluator
 from pymoo.core.population import Population
 from pymoo.problems.static import StaticProblem
 
+from . import kernels
 from .configuration import GENOME_EXTRA, PropulsionConfig, SearchBounds
 from .optimizer import (
     OptimizationResult,
@@ -41,6 +47,7 @@ from .optimizer import (
     _elite,
     _problem,
     _Space,
+    _worst_corners,
     lane_objectives,
     latin_hypercube,
     optimize,
@@ -57,6 +64,8 @@ SWEEP_AXES = ("added_mass", "linear_damping", "quadratic_damping", "mass", "thru
               "current_error", "sensor_noise", "thrust_time_constant", "servo_rate")
 SWEEP_LEVELS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0)
 SWEEP_NOISE_SEEDS = 4
+# The supervisor's default angle tolerance (rad): a task starts once every angle is this close.
+SLEW_TOLERANCE = 0.0035
 
 
 def held(vehicle, config, genes="angles"):
@@ -184,7 +193,10 @@ class _JointSpace:
                 for t in range(self.tasks)]
 
 
-def optimize_joint(vehicle, tasks, starts, settings, progress=None):
+JOINT_SPREAD = 0.1  # σ of the joint search's first population around its starts, × each range
+
+
+def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT_SPREAD):
     """One angle set for the mission and per-task gains, optimised together.
 
     Formulation: a joint genome, the 2N thruster angles shared by every task and
@@ -192,16 +204,20 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None):
     objective is the sum over tasks of its robust objective on that task, each
     task flown with the shared angles and its own gains (so the per-task gain
     blocks are separable given the angles, and the angles are chosen knowing the
-    gains will be re-tuned). The same GA operators, ensembles and final
-    validation on every corner as ``optimize_static``, and its budget:
-    ``population`` × ``generations`` candidates, each one rollout per task.
-    The alternative, a GA over angles whose objective is a gain search per task,
-    needs that whole budget for every angle candidate.
+    gains will be re-tuned). The same GA operators, ensembles, scenario
+    augmentation (each task's worst corners for the best so far join its plants)
+    and final validation on every corner as ``optimizer.optimize``, and the
+    static design's budget: ``population`` × ``generations`` candidates, each one
+    rollout per task. The alternative, a GA over angles whose objective is a gain
+    search per task, needs that whole budget for every angle candidate.
 
     ``starts`` are warm starts, each one configuration per task with the same
     angles (for example the static design's angles with per-task re-tuned gains):
-    they seed the population and compete in the final choice, so the answer is
-    never worse than the best of them on the selection score. Returns a JointResult.
+    they seed the population, the rest of which is drawn around them (Gaussian
+    steps of ``spread`` × each gene's range; None: a Latin hypercube over the whole
+    box, which measured no better than the starts at the default budget), and they
+    compete in the final choice, so the answer is never worse than the best of them
+    on the selection score. Returns a JointResult.
     """
     t0 = time.perf_counter()
     n = vehicle.thrusters.n
@@ -222,8 +238,16 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None):
         [r[a:] for r in rows0[0]])], n, len(tasks))
     seeds = space.reduce(np.array([space.joint(x) for x in rows0]))[:settings.population]
     rng = np.random.default_rng(settings.seed)
-    z0 = seeds if len(seeds) >= settings.population else np.vstack(
-        [seeds, latin_hypercube(space, settings.population - len(seeds), rng)])
+    rest = settings.population - len(seeds)
+    if rest <= 0:
+        z0 = seeds
+    elif spread is None:
+        z0 = np.vstack([seeds, latin_hypercube(space, rest, rng)])
+    else:
+        lo, hi = space.lower[space.free], space.upper[space.free]
+        around = seeds[np.arange(rest) % len(seeds)]
+        z0 = np.vstack([seeds, np.clip(around + rng.normal(0.0, spread, around.shape)
+                                       * (hi - lo), lo, hi)])
     problem = _problem(int(space.free.sum()), space)
     algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
 
@@ -235,8 +259,25 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None):
         return np.sum([[e.objective for e in s.ensemble_fitness(p, ens)]
                        for s, p, ens in zip(scorers, parts, ensembles, strict=True)], axis=0)
 
-    archive_z, archive_f, history = [], [], []
+    wide = validating(settings, vehicle)
+    # Scenario augmentation as in optimizer.optimize: at ``augment_at`` the corners on which
+    # the best so far does worst join each task's plants, and the search goes on from its
+    # population; the earlier phase's elite is judged with the later one's at the end.
+    augment_at = (int(round(settings.generations * settings.augment_at))
+                  if wide and settings.adversarial > 0 else -1)
+    archive_z, archive_f, history, earlier = [], [], [], []
+    best_z, best_f = None, np.inf
     for generation in range(settings.generations):
+        if generation == augment_at and best_z is not None:
+            for sc, p in zip(scorers, space.per_task(space.full_joint(best_z[None])),
+                             strict=True):
+                worst = _worst_corners(sc, p, vehicle, settings.adversarial)
+                sc.ensemble = Ensemble.of((*sc.ensemble.members, *worst), sc.ensemble.noise)
+            algorithm = _algorithm(settings, problem, algorithm.pop.get("X"), settings.seed + 1,
+                                   settings.generations - generation)
+            earlier = list(_elite(np.vstack(archive_z), np.concatenate(archive_f),
+                                  settings.elite))
+            archive_z, archive_f, best_z, best_f = [], [], None, np.inf
         pop = algorithm.ask()
         z = pop.get("X")
         f = total(space.full_joint(z))
@@ -244,13 +285,18 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None):
         algorithm.tell(infills=pop)
         archive_z.append(z)
         archive_f.append(f)
-        history.append(float(np.min(np.concatenate(archive_f))))
+        i = int(np.argmin(f))
+        if f[i] < best_f:
+            best_z, best_f = z[i].copy(), float(f[i])
+        history.append(best_f)
         if progress is not None:
             progress(generation + 1, settings.generations, 0, None)
     all_z, all_f = np.vstack(archive_z), np.concatenate(archive_f)
-    wide = validating(settings, vehicle)
     k = settings.elite if wide else 1
-    rows = np.vstack([space.full_joint(seeds), space.full_joint(_elite(all_z, all_f, k))])
+    rows = [space.full_joint(seeds), space.full_joint(_elite(all_z, all_f, k))]
+    if earlier:
+        rows.append(space.full_joint(np.array(earlier)))
+    rows = np.vstack(rows)
     if wide:
         cs = corners(vehicle.uncertainty, n)
         score = total(rows, [Ensemble.of((*s.ensemble.members, *cs), s.ensemble.noise)
@@ -300,13 +346,16 @@ def stress_set(vehicle, draws=192, seed=STRESS_SEED):
 class Sweep:
     """One uncertainty axis at a time pushed beyond the design block (``sweep``).
 
-    ``exact`` holds every plant of every axis but sensor noise (exact sensors);
-    ``noisy`` one ensemble per level of the noise axis; ``index`` maps
-    (axis, level) to (ensemble key, member indices): "exact" or the noise level.
-    ``values`` maps (axis, level) to a short text of how far out that is.
+    ``exact`` holds every plant of every axis but the servo rate and the sensor
+    noise (exact sensors), ``servo`` those of the servo-rate axis (flown with the
+    slew: without it the servo rate does not act), ``noisy`` one ensemble per
+    level of the noise axis; ``index`` maps (axis, level) to (ensemble key,
+    member indices): "exact", "servo" or the noise level. ``values`` maps
+    (axis, level) to a short text of how far out that is.
     """
 
     exact: Ensemble
+    servo: Ensemble
     noisy: dict
     index: dict
     values: dict
@@ -327,11 +376,12 @@ def sweep(vehicle, levels=SWEEP_LEVELS):
         return None
     n = vehicle.thrusters.n
     b = stress.block
-    exact, index, values, noisy = [], {}, {}, {}
+    exact, servo, index, values, noisy = [], [], {}, {}, {}
 
     def add(key, plants):
-        index[key] = ("exact", list(range(len(exact), len(exact) + len(plants))))
-        exact.extend(plants)
+        name, where = ("servo", servo) if key[0] == "servo_rate" else ("exact", exact)
+        index[key] = (name, list(range(len(where), len(where) + len(plants))))
+        where.extend(plants)
 
     for lam in levels:
         for g in SWEEP_AXES[:5]:
@@ -369,8 +419,8 @@ def sweep(vehicle, levels=SWEEP_LEVELS):
             factors = sorted({lo ** lam, hi ** lam} - {1.0})
             add((key, lam), [Perturbation.from_factors(n, **{name: f}) for f in factors])
             values[(key, lam)] = " / ".join(f"×{f:.2g}" for f in factors) or "×1"
-    return Sweep(exact=Ensemble.of(exact), noisy=noisy, index=index, values=values,
-                 levels=tuple(levels))
+    return Sweep(exact=Ensemble.of(exact), servo=Ensemble.of(servo), noisy=noisy, index=index,
+                 values=values, levels=tuple(levels))
 
 
 def _rollout_figures(s, x, ensemble, angles0):
@@ -380,6 +430,24 @@ def _rollout_figures(s, x, ensemble, angles0):
     return r.rms, r.rms_bow, energy, total, lost
 
 
+def slew_time(vehicle, angles0, angles, dt, rate=1.0, tolerance=SLEW_TOLERANCE):
+    """Time (s) the servos take to bring every angle within ``tolerance`` rad of ``angles``.
+
+    From ``angles0`` (2N,) rad, the servo law of the rollout (``kernels.servo_step``)
+    at ``rate`` × the rated servo speed, steps of ``dt`` s.
+    """
+    t = vehicle.thrusters
+    a = np.array(angles0, dtype=float)
+    target = np.ascontiguousarray(angles, dtype=float)
+    gain = 1.0 - math.exp(-dt / t.servo_time_constant)
+    limit = t.max_rate * rate * dt
+    steps = 0
+    while np.max(np.abs(target - a)) > tolerance:
+        kernels.servo_step(a, target, gain, limit, a.size)
+        steps += 1
+    return steps * dt
+
+
 def score_design(vehicle, task, config, settings, tests, stress=None, angles0=None):
     """A design's figures on ``task``: nominal, over the plants of ``tests`` and of ``stress``.
 
@@ -387,10 +455,14 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     objective; the test set's mean and worst RMS, worst bow RMS, mean energy,
     mean objective and the number of plants on which control was lost. With a
     ``stress`` ensemble (``stress_set``) also its mean, 95th-percentile and worst
-    RMS, worst bow RMS, mean energy, mean objective and lost plants, flown from the
-    thruster angles ``angles0`` (2N,) rad (the previous task's: the servos slew at
-    each plant's rate; None: the design's own angles from t = 0). The nominal and
-    test-set figures always hold the angles from t = 0.
+    RMS, worst bow RMS, mean energy, mean objective and lost plants, as the mission
+    flies the task (the servos have arrived: angles held from t = 0). With
+    ``angles0`` (2N,) rad, the thruster angles the task is reached with (the
+    previous task's), when they differ from the design's: the same figures flown
+    without waiting (``nowait_*``: the servos slewing from ``angles0`` at each
+    plant's rate as the task starts) and the slew's duration at the rated servo
+    speed and at the stress block's slowest (``slew_time_rated``, ``slew_time_slowest``,
+    s), and its largest angle change (``slew_deg``).
     """
     s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
     x = config.to_vector()[None]
@@ -403,17 +475,27 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
            "test_mean_energy": float(energy.mean()),
            "test_mean_objective": float(np.mean(total)), "test_plants": int(rms.size),
            "lost": int(lost.sum()), "lost_control": bool(lost.any())}
-    if stress is not None:
-        rms, bow, energy, total, lost = _rollout_figures(s, x, stress, angles0)
-        row.update(stress_mean_rms=float(rms.mean()),
-                   stress_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
-                   stress_worst_rms=float(rms.max()), stress_worst_rms_bow=float(bow.max()),
-                   stress_mean_energy=float(energy.mean()),
-                   stress_mean_objective=float(np.mean(total)),
-                   stress_plants=int(rms.size), stress_lost=int(lost.sum()),
-                   stress_lost_plants=[int(i) for i in np.flatnonzero(lost)],
-                   stress_slew=angles0 is not None and bool(np.any(
-                       np.asarray(angles0) != x[0, :2 * vehicle.thrusters.n])))
+    if stress is None:
+        return row
+    rms, bow, energy, total, lost = _rollout_figures(s, x, stress, None)
+    row.update(stress_mean_rms=float(rms.mean()),
+               stress_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
+               stress_worst_rms=float(rms.max()), stress_worst_rms_bow=float(bow.max()),
+               stress_mean_energy=float(energy.mean()),
+               stress_mean_objective=float(np.mean(total)),
+               stress_plants=int(rms.size), stress_lost=int(lost.sum()),
+               stress_lost_plants=[int(i) for i in np.flatnonzero(lost)])
+    own = x[0, :2 * vehicle.thrusters.n]
+    row["slews"] = angles0 is not None and bool(np.any(np.asarray(angles0) != own))
+    if row["slews"]:
+        rms, _, _, _, lost = _rollout_figures(s, x, stress, angles0)
+        slowest = vehicle.stress.servo_rate[0] if vehicle.stress is not None else 1.0
+        row.update(nowait_mean_rms=float(rms.mean()),
+                   nowait_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
+                   nowait_worst_rms=float(rms.max()), nowait_lost=int(lost.sum()),
+                   slew_deg=float(np.degrees(np.max(np.abs(own - np.asarray(angles0))))),
+                   slew_time_rated=slew_time(vehicle, angles0, own, task.dt),
+                   slew_time_slowest=slew_time(vehicle, angles0, own, task.dt, slowest))
     return row
 
 
@@ -427,13 +509,18 @@ def score_sweep(vehicle, task, config, settings, plan, angles0=None):
     """A design's figures on every (axis, level) of a ``sweep`` plan on ``task``.
 
     Returns ``{axis: {level: {"lost": plants lost, "plants": count, "worst_rms": m}}}``
-    (levels as text keys), flown from ``angles0`` as in ``score_design``.
+    (levels as text keys). The servo-rate axis is flown without waiting for the
+    servos, from ``angles0`` (as ``score_design``'s ``nowait_*``: where the servo rate
+    acts; nothing is lost there without a slew), the other axes as the mission
+    flies them.
     """
     s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
     x = config.to_vector()[None]
-    runs = {"exact": _rollout_figures(s, x, plan.exact, angles0)}
+    runs = {"exact": _rollout_figures(s, x, plan.exact, None)}
+    if plan.servo.size:
+        runs["servo"] = _rollout_figures(s, x, plan.servo, angles0)
     for lam, ens in plan.noisy.items():
-        runs[lam] = _rollout_figures(s, x, ens, angles0)
+        runs[lam] = _rollout_figures(s, x, ens, None)
     out = {}
     for (axis, lam), (key, members) in plan.index.items():
         rms, _, _, _, lost = runs[key]
@@ -454,4 +541,4 @@ def config_summary(config):
 
 __all__ = ["JointResult", "Population", "Sweep", "config_summary", "gains_only", "held",
            "optimize_joint", "optimize_static", "plant_objectives", "score_design",
-           "score_sweep", "stress_set", "sweep", "test_set"]
+           "score_sweep", "slew_time", "stress_set", "sweep", "test_set"]

@@ -128,5 +128,9 @@ def test_results_study_writes_the_report_and_the_json(tmp_path):
     for key in ("static_held", "static_joint"):
         assert len(shares[key]["seeds"]) == 2 and {"best", "mean", "std"} <= set(shares[key])
     assert set(res["breaks"]["reconfigured_robust"]) == set(SWEEP_AXES)
+    again = tmp_path / "again"
+    proc = _cli("results", "--render", tmp_path / "reconfiguration.json", "--output-dir", again)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert (again / "reconfiguration.md").read_text() == text
     png = (tmp_path / "convergence.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

@@ -250,16 +250,25 @@ def _previous_angles(configs, tasks):
     return out
 
 
-def _breaks(sweeps, nominal_lost, levels):
-    """Per axis the first sweep level at which a design loses a plant on some task."""
+def breaks(res):
+    """Per design the first sweep level at which each axis loses a plant, and where not.
+
+    From a results dict's ``sweep`` and nominal figures: tasks already lost on the
+    nominal plant are left out of the search (and named); an axis that loses nothing
+    up to the last level is None. Returns ``{design: {"nominal_lost": [tasks],
+    "axes": {axis: level or None}}}``.
+    """
+    levels = res["settings"]["stress"]["sweep_levels"]
     out = {}
-    for axis in SWEEP_AXES:
-        first = None
-        for lam in levels:
-            if any(s[axis][f"{lam:g}"]["lost"] for s in sweeps.values()):
-                first = lam
-                break
-        out[axis] = "nominal" if nominal_lost else first
+    for key, per_task in res["sweep"].items():
+        lost = [t for t in per_task if res["designs"][t][key]["nominal_lost"]]
+        rest = [t for t in per_task if t not in lost]
+        axes = {}
+        for axis in SWEEP_AXES:
+            axes[axis] = next((lam for lam in levels
+                               if any(per_task[t][axis][f"{lam:g}"]["lost"] for t in rest)),
+                              None)
+        out[key] = {"nominal_lost": lost, "axes": axes}
     return out
 
 
@@ -388,11 +397,6 @@ def study(args, log=print, mission=None):
     if stress is not None:
         coords = _stress_coordinates(stress, vehicle)
         attribution = {k: _attribution(table, k, tasks, coords) for k in starts}
-    breaks = {}
-    if plan is not None:
-        for key, per_task in sweeps.items():
-            lost_nominal = any(table[t][key]["nominal_lost"] for t in per_task)
-            breaks[key] = _breaks(per_task, lost_nominal, plan.levels)
     comparison = {}
     for task in tasks:
         values, traces = _compare(vehicle, task, fixed, robust, args.compare_seeds, log)
@@ -419,7 +423,7 @@ def study(args, log=print, mission=None):
                                     "mission_candidates": budget,
                                     "joint_evaluations": joint.evaluations}},
             "designs": table, "mission_energy": energy, "shares": shares,
-            "sweep": sweeps, "breaks": breaks, "stress_attribution": attribution,
+            "sweep": sweeps, "stress_attribution": attribution,
             "comparison": comparison,
             "meta": {"written": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                      "machine": f"{platform.machine()}, {os.cpu_count()} cores",
@@ -450,23 +454,25 @@ def _points(v):
 
 def _sweep_cell(res, key, axis):
     """The first level at which ``key`` loses a plant on the ``axis`` sweep, as text."""
-    b = res["breaks"][key][axis]
-    if b == "nominal":
+    b = res["breaks"][key]
+    rest = [t for t in res["sweep"][key] if t not in b["nominal_lost"]]
+    if not rest:
         return "lost on the nominal plant"
-    if b is None:
+    lam = b["axes"][axis]
+    if lam is None:
         top = res["settings"]["stress"]["sweep_levels"][-1]
         return f"holds to {top:g}×"
-    value = res["settings"]["stress"]["sweep_values"][axis][f"{b:g}"]
-    lost = sum(s[axis][f"{b:g}"]["lost"] for s in res["sweep"][key].values())
-    plants = sum(s[axis][f"{b:g}"]["plants"] for s in res["sweep"][key].values())
-    return f"{b:g}× ({value}): {lost} of {plants}"
+    value = res["settings"]["stress"]["sweep_values"][axis][f"{lam:g}"]
+    lost = sum(res["sweep"][key][t][axis][f"{lam:g}"]["lost"] for t in rest)
+    plants = sum(res["sweep"][key][t][axis][f"{lam:g}"]["plants"] for t in rest)
+    return f"{lam:g}× ({value}): {lost} of {plants}"
 
 
-def _first_axis(res, key):
-    """The axes that break ``key`` at the lowest sweep level, and that level (None: none)."""
-    b = res["breaks"][key]
-    levels = [v for v in b.values() if isinstance(v, (int, float))]
-    if not levels or any(v == "nominal" for v in b.values()):
+def _first_axis(res, key, skip=()):
+    """The axes (but ``skip``) that break ``key`` at the lowest sweep level, and that level."""
+    b = {a: v for a, v in res["breaks"][key]["axes"].items() if a not in skip}
+    levels = [v for v in b.values() if v is not None]
+    if not levels:
         return [], None
     lo = min(levels)
     return [a for a, v in b.items() if v == lo], lo
@@ -647,13 +653,25 @@ def _verdicts(res):
             + f". Who wins: {_winner_text(sig['static_joint'])}.",
             ""]
         same = sh.get("joint_restarts_answering_held", 0)
-        if same:
+        runs = sh.get("joint_restarts", 0)
+        if same == runs and runs:
             lines += [
-                f"The joint search answered the held design itself in {same} of its "
-                f"{sh['joint_restarts']} restarts: the angle sets it found score better on its "
-                "own search plants but worse once every corner of the block is added, so at "
-                "this budget choosing the angles knowing the gains will be re-tuned buys "
-                "nothing over the static design's angles with re-tuned gains.", ""]
+                f"The joint search answered the held design itself in all {runs} restarts: "
+                "the angle sets it found score better on its own search plants but worse once "
+                "every corner of the block is added, so at this budget choosing the angles "
+                "knowing the gains will be re-tuned buys nothing over the static design's "
+                "angles with re-tuned gains.", ""]
+        elif same:
+            lines += [
+                f"The joint search answered the held design itself in {same} of its {runs} "
+                "restarts (the angle sets they found scored better on their own search plants "
+                "but worse once every corner of the block was added); "
+                + ("the other" if runs - same == 1 else "the others") + " found angles "
+                "that, chosen knowing the gains are re-tuned per task, lower the summed "
+                f"nominal objective from {o['static_held']:.3f} to {o['static_joint']:.3f} "
+                f"({_pct(o['static_joint'], o['static_held']):+.0%}) and the mission energy "
+                f"from {e['static_held']['nominal']:.0f} to "
+                f"{e['static_joint']['nominal']:.0f} J.", ""]
     return lines
 
 
@@ -725,20 +743,36 @@ def _stress_text(res):
               "|---|" + "---|" * len(SWEEP_AXES)]
     for k in keys:
         if k in res["breaks"]:
-            lines.append(f"| {labels[k]} | "
+            lost = res["breaks"][k]["nominal_lost"]
+            note = (f" ({', '.join(lost)} lost on the nominal plant: the other tasks)"
+                    if lost and len(lost) < len(tasks) else "")
+            lines.append(f"| {labels[k]}{note} | "
                          + " | ".join(_sweep_cell(res, k, a) for a in SWEEP_AXES) + " |")
     lines.append("")
     plain = []
     for k in ("static_mission", "static_joint", "reconfigured_robust", "reconfigured_wide"):
-        if k in res["breaks"]:
-            axes, lam = _first_axis(res, k)
-            if "nominal" in res["breaks"][k].values():
-                plain.append(f"{labels[k]}: lost on the nominal plant already")
-                continue
-            plain.append(f"{labels[k]}: " + (
-                ", ".join(a.replace("_", " ") for a in axes) + f" first, at {lam:g}×"
-                if axes else "no single axis up to "
-                f"{st['sweep_levels'][-1]:g}× the stress block"))
+        if k not in res["breaks"]:
+            continue
+        b = res["breaks"][k]
+        text = f"{labels[k]}: "
+        if len(b["nominal_lost"]) == len(tasks):
+            plain.append(text + "lost on the nominal plant already")
+            continue
+        if b["nominal_lost"]:
+            text += f"{', '.join(b['nominal_lost'])} lost on the nominal plant already; "
+        axes, lam = _first_axis(res, k, skip=("servo_rate",))
+        text += ("as the mission flies it " + ", ".join(a.replace("_", " ") for a in axes)
+                 + f" first, at {lam:g}× ("
+                 + "; ".join(st["sweep_values"][a][f"{lam:g}"] for a in axes) + ")"
+                 if axes else f"as the mission flies it no single axis up to "
+                 f"{st['sweep_levels'][-1]:g}×")
+        servo = b["axes"]["servo_rate"]
+        if any(res["designs"][t][k].get("slews") for t in tasks):
+            text += (f", without waiting for the servos the servo rate at {servo:g}× ("
+                     f"{st['sweep_values']['servo_rate'][f'{servo:g}']} of the rated speed)"
+                     if servo is not None else ", without waiting for the servos the servo "
+                     f"rate breaks nothing up to {st['sweep_levels'][-1]:g}×")
+        plain.append(text)
     lines += ["First to break, by design: " + "; ".join(plain) + ".", ""]
     e = res["mission_energy"]
     if "reconfigured_wide" in e:
@@ -756,14 +790,22 @@ def _stress_text(res):
             f"plants lost {_sum(res, 'reconfigured_robust', 'stress_lost')} → "
             f"{_sum(res, 'reconfigured_wide', 'stress_lost')}, test plants lost "
             f"{_sum(res, 'reconfigured_robust', 'lost')} → "
-            f"{_sum(res, 'reconfigured_wide', 'lost')}.", ""]
+            f"{_sum(res, 'reconfigured_wide', 'lost')}. Per task (nominal RMS; stress plants "
+            "lost): " + "; ".join(
+                f"{t} {_cm(res['designs'][t]['reconfigured_robust']['nominal_rms'])} → "
+                f"{_cm(res['designs'][t]['reconfigured_wide']['nominal_rms'])} cm, "
+                f"{res['designs'][t]['reconfigured_robust']['stress_lost']} → "
+                f"{res['designs'][t]['reconfigured_wide']['stress_lost']}" for t in tasks)
+            + ".", ""]
     return lines
 
 
 def markdown(res, wall):
-    """The study's text."""
+    """The study's text (from the JSON-ready results alone: ``--render`` writes it again)."""
     s = res["settings"]
     tasks = res["tasks"]
+    if s.get("stress") and "sweep" in res:
+        res = dict(res, breaks=breaks(res))
     lines = _header(res, wall) + _task_tables(res) + _energy_table(res) + _verdicts(res) \
         + _stress_text(res)
     lines += ["## Search strategies at an equal number of evaluations", "",
@@ -838,7 +880,12 @@ def results(argv):
     p.add_argument("--stress-draws", type=bounded(int, 0, 4096), default=192,
                    help="plants of the stress set beyond the design block (0: none)")
     p.add_argument("--tasks", nargs="*", default=None, help="only these tasks")
+    p.add_argument("--render", metavar="JSON", default=None,
+                   help="no study: write the report of an earlier run's reconfiguration.json "
+                        "again into --output-dir (after a change of its text; the plot stays)")
     args = p.parse_args(argv)
+    if args.render:
+        return _render(Path(args.render), Path(args.output_dir))
     mission = load_mission(args.mission)
     for name in args.tasks or ():
         mission.task(name)  # before the output directory is made
@@ -853,9 +900,28 @@ def results(argv):
     slim["comparison"] = {t: {k: v for k, v in c.items() if k != "traces"}
                           for t, c in res["comparison"].items()}
     slim["wall_time_s"] = wall
+    if res["settings"].get("stress"):
+        slim["breaks"] = breaks(slim)
     (out / "reconfiguration.json").write_text(json.dumps(slim, indent=2))
     print(f"wrote {out / 'reconfiguration.md'}, {out / 'reconfiguration.json'} and "
           f"{out / 'convergence.png'} ({wall:.0f} s)")
+    return 0
+
+
+def _render(path, out):
+    """Write ``reconfiguration.md`` (and the JSON's derived ``breaks``) of a run's JSON again."""
+    try:
+        res = json.loads(path.read_text())
+        wall = float(res["wall_time_s"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--render: {path} is not a reconfiguration.json ({exc})") from None
+    out.mkdir(parents=True, exist_ok=True)
+    res.pop("breaks", None)
+    if res["settings"].get("stress"):
+        res["breaks"] = breaks(res)
+    (out / "reconfiguration.md").write_text(markdown(res, wall))
+    (out / "reconfiguration.json").write_text(json.dumps(res, indent=2))
+    print(f"wrote {out / 'reconfiguration.md'} and {out / 'reconfiguration.json'} from {path}")
     return 0
 
 

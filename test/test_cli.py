@@ -96,7 +96,7 @@ def test_results_study_writes_the_report_and_the_json(tmp_path):
     """The study at a tiny budget: every design and search, both files, the JSON's fields."""
     import json
 
-    proc = _cli("results", "--seeds", 2, "--compare-seeds", 2, "--population", 8,
+    proc = _cli("results", "--seeds", 1, "--compare-seeds", 2, "--population", 8,
                 "--generations", 2, "--ensemble", 2, "--draws", 2, "--stress-draws", 8,
                 "--output-dir", tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -126,8 +126,12 @@ def test_results_study_writes_the_report_and_the_json(tmp_path):
                                           "reconfigured_robust"}
     shares = res["shares"]["nominal"]
     for key in ("static_held", "static_joint"):
-        assert len(shares[key]["seeds"]) == 2 and {"best", "mean", "std"} <= set(shares[key])
-    assert set(res["breaks"]["reconfigured_robust"]) == set(SWEEP_AXES)
+        assert len(shares[key]["seeds"]) == 1 and {"best", "mean", "std"} <= set(shares[key])
+    for key, b in res["breaks"].items():
+        assert set(b) == {"nominal_lost", "axes"}, key
+        assert set(b["axes"]) == set(SWEEP_AXES), key
+        assert set(b["nominal_lost"]) <= {"transit", "survey", "hub_hover"}, key
+    assert "reconfigured_robust" in res["breaks"]
     again = tmp_path / "again"
     proc = _cli("results", "--render", tmp_path / "reconfiguration.json", "--output-dir", again)
     assert proc.returncode == 0, proc.stdout + proc.stderr

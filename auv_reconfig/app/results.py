@@ -448,6 +448,11 @@ def _fmt_share(v):
     return "n/a" if not math.isfinite(v) else f"{100 * v:.0f} %"
 
 
+def _vec(v):
+    """A vector as text, the same from the study's tuples and the JSON's lists."""
+    return "(" + ", ".join(f"{float(x):g}" for x in v) + ")"
+
+
 def _points(v):
     return "n/a" if not math.isfinite(v) else f"{100 * v:.0f} points"
 
@@ -511,7 +516,7 @@ def _header(res, wall):
         + ", ".join(f"{k} ±{v}" for k, v in s["uncertainty"].items()
                     if k in ("added_mass", "linear_damping", "quadratic_damping", "mass",
                              "thrust_coefficient"))
-        + f", current-estimate error ±{s['uncertainty']['current_error']} m/s.",
+        + f", current-estimate error ±{_vec(s['uncertainty']['current_error'])} m/s.",
     ]
     st = s.get("stress")
     if st:
@@ -523,7 +528,7 @@ def _header(res, wall):
             + ", ".join(f"{k} ±{v}" for k, v in b.items()
                         if k in ("added_mass", "linear_damping", "quadratic_damping", "mass",
                                  "thrust_coefficient"))
-            + f", current-estimate error ±{b['current_error']} m/s, sensor noise σ "
+            + f", current-estimate error ±{_vec(b['current_error'])} m/s, sensor noise σ "
             f"{100 * b['sensor_noise']['position']:.0f} cm / "
             f"{math.degrees(b['sensor_noise']['attitude']):.1f}°, thrust lag × "
             f"{st['thrust_time_constant'][0]:g}–{st['thrust_time_constant'][1]:g}, servo rate "

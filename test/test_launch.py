@@ -65,7 +65,9 @@ def launch_file(monkeypatch):
     spec = importlib.util.spec_from_file_location('mission_launch', LAUNCH)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module
+    yield module
+    for fh in module._CLAIMS:  # what a launch holds until it exits
+        fh.close()
 
 
 def _defaults(description):
@@ -73,18 +75,23 @@ def _defaults(description):
             if type(a).__name__ == 'DeclareLaunchArgument'}
 
 
-def _nodes(launch_file, tmp_path, **arguments):
+def _nodes(launch_file, tmp_path, hold=False, **arguments):
+    """One launch's nodes and actions; its claims let go when done unless ``hold``."""
     description = launch_file.generate_launch_description()
     context = {**_defaults(description), 'output_dir': str(tmp_path / 'run'), **arguments}
     (opaque,) = [a for a in description if type(a).__name__ == 'OpaqueFunction']
     actions = opaque.kwargs['function'](context)
+    if not hold:  # this launch has ended
+        while launch_file._CLAIMS:
+            launch_file._CLAIMS.pop().close()
     return [a for a in actions if type(a).__name__ == 'Node'], actions
 
 
 def test_arguments(launch_file):
     args = _defaults(launch_file.generate_launch_description())
-    assert set(args) == {'mission', 'vehicle', 'namespace', 'use_sim_time', 'real_time_factor',
-                         'control_rate_hz', 'record', 'namespaced_clock', 'output_dir'}
+    assert set(args) == {'mission', 'plan', 'tasks', 'vehicle', 'namespace', 'use_sim_time',
+                         'real_time_factor', 'control_rate_hz', 'record', 'namespaced_clock',
+                         'output_dir'}
     assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
 
 
@@ -184,3 +191,26 @@ def test_nodes_get_the_suite_dds_profile_unless_the_shell_names_one(launch_file,
     assert suite.dds_environment(tmp_path, {}) == {}  # a share folder without the file
     installed = Path(bringup.install_prefix()) / 'share' / suite.PACKAGE
     assert suite.dds_environment(installed, {}), 'make setup did not install config/fastdds.xml'
+
+
+def test_a_claim_cannot_be_taken_twice(tmp_path, monkeypatch):
+    """Two starts at the same moment: the second is refused, whatever DDS saw yet."""
+    monkeypatch.setattr(suite, 'claim_dir', lambda: tmp_path / 'claims')
+    first = suite.claim('42', 'auv', '/clock')
+    with pytest.raises(suite.ClaimError, match=r'ROS domain 42 namespace /auv is claimed by '
+                       r'process \d+ on this machine'):
+        suite.claim('42', '/auv/', '/clock')
+    with pytest.raises(suite.ClaimError, match='clock /clock'):
+        suite.claim('42', 'auv2', '/clock')  # another namespace, the same clock
+    other = suite.claim('42', 'auv2', '/auv2/clock')  # both its own: free
+    assert suite.claim('43', 'auv', '/clock')  # another domain: free
+    for fh in first:
+        fh.close()
+    assert suite.claim('42', 'auv', '/clock')  # let go when its holder ends
+    assert other
+
+
+def test_a_second_launch_on_the_same_names_is_refused(launch_file, tmp_path):
+    _nodes(launch_file, tmp_path, hold=True, namespace='auv7')
+    with pytest.raises(suite.ClaimError, match='namespace /auv7 is claimed'):
+        _nodes(launch_file, tmp_path / 'second', namespace='auv7')

@@ -74,7 +74,8 @@ def test_two_vehicles_in_two_namespaces_fly_at_once(tmp_path, ros_env, procs):
         assert run.returncode == 0, run.stdout
         assert f'namespace /{ns}' in run.stdout
         results, loop = run.json('results.json'), run.json('loop_stats.json')
-        assert all(t['completed'] and t['success'] for t in results['tasks']), results
+        assert all(t['completed'] and t['source'] in ('plan', 'refined')
+                   for t in results['tasks']), results
         assert loop['missed_steps'] == 0
         for node in ('simulator', 'controller', 'allocator', 'supervisor', 'optimizer'):
             log = run.log(node)
@@ -103,32 +104,64 @@ def test_a_second_mission_on_the_same_names_is_refused(tmp_path, ros_env, procs)
         lines = out.strip().splitlines()
         assert len(lines) == 1 and 'Traceback' not in out, out
         domain = ros_env['ROS_DOMAIN_ID']
-        assert lines[0].startswith(f'auv-reconfig mission: ROS domain {domain} is in use'), out
+        # On one machine the claim refuses it before any node starts (DDS would see the
+        # first mission's nodes only once they run).
+        assert lines[0].startswith(f'auv-reconfig mission: ROS domain {domain} '), out
+        assert 'is claimed by process' in lines[0], out
     assert first.poll() is None  # the first mission flies on
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=60)
 
 
+def test_two_missions_started_at_once_on_the_same_names_one_is_refused(tmp_path, ros_env,
+                                                                        procs):
+    """Started together, neither sees the other's nodes yet: the claim decides, not DDS."""
+    ros_env = _one_domain(ros_env)
+    mission = write_short_mission(tmp_path)
+    both = [start(mission, tmp_path / name, ros_env, '--no-record', '--tasks', '1', rtf='0')
+            for name in ('a', 'b')]
+    procs.extend(both)
+    outs = [p.communicate(timeout=300)[0] for p in both]
+    codes = sorted(p.returncode for p in both)
+    assert codes in ([0, 2], [2, 3]), (codes, outs)
+    loser = [o for p, o in zip(both, outs, strict=True) if p.returncode == 2][0]
+    lines = loser.strip().splitlines()
+    assert len(lines) == 1 and 'is claimed by process' in lines[0], loser
+    assert 'Traceback' not in loser
+    # The loser started no node: no run folder of it, no log.
+    name = 'a' if both[0].returncode == 2 else 'b'
+    assert not list((tmp_path / name).glob('*/logs')), name
+
+
 def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs):
+    """Killed while it refines the next task: asked again at once when it is back."""
     mission = write_short_mission(tmp_path, **LONGER)
     out = tmp_path / 'runs'
     proc = start(mission, out, ros_env, '--no-record')
     procs.append(proc)
-    log = _wait_for((out, '*/logs/supervisor.log'), 'transit: applying', proc)
+    log = _wait_for((out, '*/logs/supervisor.log'), 'survey: asking for a refinement', proc)
     run_dir = log.parent.parent
     (pid,) = [p for p in leftovers(run_dir)
               if '/optimizer' in Path(f'/proc/{p}/cmdline').read_text()]
     os.kill(pid, signal.SIGKILL)
     run = finish(proc, out)
-    assert run.returncode == 0, run.stdout
+    assert run.returncode in (0, 3), run.stdout  # complete (or degraded on the tiny plan)
     assert 'bring-up: optimizer died (status -9); the mission goes on without it' in run.stdout
     summary = run.json('summary.json')
     events = [(e['node'], e['event']) for e in summary['node_events']]
     assert ('optimizer', 'died') in events and ('optimizer', 'restarted') in events
     results = run.json('results.json')
     assert all(t['completed'] for t in results['tasks'])
-    # Once it is back, the supervisor asks it again: the last task is optimised.
-    assert results['tasks'][-1]['success'], results['tasks'][-1]['message']
+    sup = run.log('supervisor')
+    assert 'Segmentation fault' not in sup and 'Traceback' not in sup
+    # The request the dead optimizer took with it was sent again to the new one, with the
+    # deadline that was left, and answered within it.
+    assert 'asking it again with the' in sup, sup[-3000:]
+    answered = [e for e in results['reconfigurations']
+                if e['trigger'] == 'look_ahead' and e['task'] == 'survey' and e['success']]
+    assert answered, results['reconfigurations']
+    resent = answered[0]
+    assert resent['latency'] <= resent['optimizer']['deadline'] + 2.0, resent
     assert not leftovers(run_dir)
 
 

@@ -57,6 +57,7 @@ from auv_reconfig.core.designs import (
     plant_objectives,
     score_design,
     score_sweep,
+    selection_plants,
     stress_set,
     sweep,
     test_set,
@@ -64,9 +65,7 @@ from auv_reconfig.core.designs import (
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.optimizer import OptimizerSettings, Scorer, optimize
 from auv_reconfig.core.search import cmaes_search, de_search, random_search
-from auv_reconfig.core.uncertainty import Ensemble, corners
 
-SELECT_SEED = 515151  # plants the restarts are compared on (with the corners)
 DESIGNS = (
     ("rsm_fixed", "fixed design (the seed's), PD"),
     ("fixed_angles_tuned", "fixed angles, gains tuned (robust GA)"),
@@ -82,13 +81,6 @@ SEARCHES = ("GA", "CMA-ES", "DE", "random")
 # The designs whose per-seed objectives give the shares' spread (static → fixed angles with
 # per-task gains → per-task reconfiguration).
 SHARE_DESIGNS = ("static_mission", "static_held", "static_joint", "reconfigured_robust")
-
-
-def _selector(vehicle, settings):
-    """The restarts' common selection plants: K draws plus every corner (not the test set)."""
-    draws = Ensemble.draw(vehicle, settings.ensemble, SELECT_SEED, settings.sampling)
-    return Ensemble.of((*draws.members, *corners(vehicle.uncertainty, vehicle.thrusters.n)),
-                       vehicle.uncertainty.sensor_noise)
 
 
 def _best_of(runs, score):
@@ -284,13 +276,13 @@ def study(args, log=print, mission=None):
                                ensemble=args.ensemble)
     nominal = dataclasses.replace(robust, ensemble=1)
     fixed = vehicle.baseline_configuration
-    selector = _selector(vehicle, robust)
+    selector = selection_plants(vehicle, robust)
     tests = test_set(vehicle, args.draws)
     stress = stress_set(vehicle, args.stress_draws) if args.stress_draws else None
     plan = sweep(vehicle) if stress is not None else None
     wide = (dataclasses.replace(vehicle, uncertainty=vehicle.stress.block)
             if vehicle.stress is not None else None)
-    wide_selector = _selector(wide, robust) if wide is not None else None
+    wide_selector = selection_plants(wide, robust) if wide is not None else None
     seeds = range(args.seeds)
     designs = {t.name: {} for t in tasks}
     runs = {t.name: {} for t in tasks}

@@ -9,7 +9,11 @@ from ``SUITE`` and ``overrides``, so they cannot drift. Pure Python: importable
 without rclpy or launch.
 """
 
+import fcntl
 import math
+import os
+import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,7 +70,7 @@ def spec(name):
 
 def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, output_dir,
               record=True, task_count=0, base=None, current=(0.0, 0.0, 0.0), perturbation=None,
-              faults=(), lookahead=True, optimizer_wait=120.0):
+              faults=(), lookahead=True, plan_file='', departure=''):
     """{node name: {parameter: value}} of one run of the suite.
 
     ``mission_file`` and ``vehicle_file`` are absolute paths, ``output_dir`` the
@@ -75,7 +79,10 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     go to the controller), ``current`` the first task's planned current,
     ``perturbation`` simulator parameters of the truth plant (``truth_*``,
     ``perturbation_seed``, ``sensor_noise`` ...), ``faults`` specs for the
-    supervisor's ``faults`` parameter.
+    supervisor's ``faults`` parameter, ``plan_file`` the mission plan ('' the
+    mission's own), ``departure`` a configuration YAML (``departure_file``) the
+    vehicle starts with: its servos at those angles (simulator), the supervisor
+    flying it until the first task's is applied ('' the vehicle's baseline).
     """
     out = Path(output_dir)
     dt = 1.0 / float(control_rate_hz)
@@ -86,6 +93,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
                          'vehicle_file': vehicle_file},
         names.OPTIMIZER: {'vehicle_file': vehicle_file},
         names.SIMULATOR: {'vehicle_file': vehicle_file, 'mission_file': mission_file, 'dt': dt,
+                          'initial_configuration': str(departure),
                           'real_time_factor': rtf, 'current': [float(v) for v in current],
                           'stats_file': str(out / 'loop_stats.json'),
                           'wait_for_recorder': bool(record),
@@ -98,8 +106,10 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
                                'ki': [float(v) for v in base.ki],
                                'tracking_point': [float(v) for v in base.tracking_point]})},
         names.ALLOCATOR: {'vehicle_file': vehicle_file},
-        names.SUPERVISOR: {'mission_file': mission_file, 'control_rate_hz': float(control_rate_hz),
-                           'task_count': int(task_count), 'optimizer_wait': float(optimizer_wait),
+        names.SUPERVISOR: {'mission_file': mission_file, 'vehicle_file': vehicle_file,
+                           'plan_file': str(plan_file), 'control_rate_hz': float(control_rate_hz),
+                           'task_count': int(task_count),
+                           'initial_configuration': str(departure),
                            'results_file': str(out / 'results.json'), 'wait_for_recorder': record,
                            'lookahead': bool(lookahead),
                            'faults': list(faults) if faults else ['']},
@@ -107,3 +117,71 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     for name, values in table.items():
         values['counts_file'] = counts[name]
     return table
+
+
+class ClaimError(Exception):
+    """Another mission on this machine holds the names this one would use."""
+
+
+def claim_dir():
+    """Where the claims live: one folder per user in the temporary directory."""
+    return Path(tempfile.gettempdir()) / f'auv_reconfig-claims-{os.getuid()}'
+
+
+def claim(domain, namespace, clock):
+    """Hold the run's names on this machine: (domain, namespace) and (domain, clock).
+
+    Two missions started at the same moment both pass a discovery check (neither
+    sees the other's nodes yet); a lock cannot be taken twice. The returned
+    files keep the claims while they stay open (they are let go when the
+    process ends, however it ends); ``ClaimError`` names the holder. DDS stays on
+    loopback, so a mission elsewhere cannot share these names anyway.
+    """
+    folder = claim_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    held = []
+    for what, key in (('namespace', f'/{namespace.strip("/")}'), ('clock', clock)):
+        name = re.sub(r'[^A-Za-z0-9_.-]', '_', f'domain{domain}-{what}{key}')
+        fh = open(folder / f'{name}.lock', 'a+')  # noqa: SIM115 - held for the run
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or 'another process'
+            fh.close()
+            for other in held:
+                other.close()
+            raise ClaimError(f'ROS domain {domain} {what} {key} is claimed by {holder} on this '
+                             'machine: refusing to start a second mission on it (set '
+                             'AUV_RECONFIG_DOMAIN_ID to a free domain, or use another '
+                             '--namespace with --namespaced-clock)') from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f'process {os.getpid()}\n')
+        fh.flush()
+        held.append(fh)
+    return held
+
+
+def expected_bag_bytes(tasks):
+    """A generous size of a run's bag, bytes: about 0.7 kB per control step was measured."""
+    steps = sum(t.steps for t in tasks) + len(tasks) * int(15.0 / tasks[0].dt)
+    return int(2048 * steps)
+
+
+def departure_file(run_dir, vehicle, config):
+    """Write ``config`` as the run's departure configuration YAML; its path.
+
+    A vehicle leaves with the plan's first configuration set (servos turned,
+    gains loaded) as an operator sets it before launch: the first task then
+    starts after a settle, not a slew. The file is what ``auv-reconfig optimize``
+    writes, so every node loads it as ``initial_configuration``.
+    """
+    import yaml
+
+    from auv_reconfig.core.configuration import configuration_document
+
+    path = Path(run_dir) / 'departure.yaml'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(configuration_document(config.renamed('departure'), vehicle)))
+    return path

@@ -56,6 +56,7 @@ from .optimizer import (
 from .uncertainty import Ensemble, Perturbation, SensorNoise, corners, draw
 
 TEST_SEED = 424242  # the held-out draws' seed: no search uses it
+SELECT_SEED = 515151  # the plants restarts are compared on (with the corners)
 STRESS_SEED = 737373  # the stress set's seed: no search uses it either
 STRESS_PERCENTILE = 95.0
 # Axes of ``sweep``, in the order of the uncertainty block, and the levels: fractions of the
@@ -69,12 +70,22 @@ SLEW_TOLERANCE = 0.0035
 
 
 def held(vehicle, config, genes="angles"):
-    """``vehicle`` whose search bounds hold ``config``'s thruster angles."""
+    """``vehicle`` whose search bounds hold ``config``'s ``genes``.
+
+    ``genes``: "angles" (every thruster's) or "tracking_point" (r_p: a
+    configuration applied while a task flies must not move the point the task's
+    reference is for).
+    """
     n = vehicle.thrusters.n
     lower, upper = vehicle.search.lower.copy(), vehicle.search.upper.copy()
     x = config.to_vector()
     if genes == "angles":
         lower[:2 * n] = upper[:2 * n] = x[:2 * n]
+    elif genes == "tracking_point":
+        rp = slice(2 * n + 18, 2 * n + 21)
+        lower[rp] = upper[rp] = x[rp]
+    else:
+        raise ValueError(f"genes: must be angles or tracking_point, got {genes!r}")
     return dataclasses.replace(vehicle, search=SearchBounds(lower=lower, upper=upper))
 
 
@@ -319,6 +330,16 @@ def test_set(vehicle, draws=32, seed=TEST_SEED):
                        vehicle.uncertainty.sensor_noise)
 
 
+def selection_plants(vehicle, settings):
+    """The plants a search's restarts are compared on: K draws plus every corner.
+
+    Drawn from ``SELECT_SEED``, which no search uses, and never the test set.
+    """
+    draws = Ensemble.draw(vehicle, settings.ensemble, SELECT_SEED, settings.sampling)
+    return Ensemble.of((*draws.members, *corners(vehicle.uncertainty, vehicle.thrusters.n)),
+                       vehicle.uncertainty.sensor_noise)
+
+
 def stress_set(vehicle, draws=192, seed=STRESS_SEED):
     """Plants beyond the design block: ``draws`` uniform draws inside the vehicle's ``stress:``.
 
@@ -423,9 +444,9 @@ def sweep(vehicle, levels=SWEEP_LEVELS):
                  values=values, levels=tuple(levels))
 
 
-def _rollout_figures(s, x, ensemble, angles0):
+def _rollout_figures(s, x, ensemble, angles0, health=None):
     """(rms, rms_bow, energy, J, lost) per plant of ``ensemble`` for genome row ``x``."""
-    r = s.rollout.run(x, ensemble=ensemble, angles0=angles0)
+    r = s.rollout.run(x, ensemble=ensemble, health=health, angles0=angles0)
     _, _, total, lost, energy = lane_objectives(r, s.rollout.steps, s.settings)
     return r.rms, r.rms_bow, energy, total, lost
 
@@ -448,7 +469,8 @@ def slew_time(vehicle, angles0, angles, dt, rate=1.0, tolerance=SLEW_TOLERANCE):
     return steps * dt
 
 
-def score_design(vehicle, task, config, settings, tests, stress=None, angles0=None):
+def score_design(vehicle, task, config, settings, tests, stress=None, angles0=None,
+                 health=None):
     """A design's figures on ``task``: nominal, over the plants of ``tests`` and of ``stress``.
 
     Returns a JSON-ready dict: nominal RMS (tracking point and bow), energy and
@@ -462,12 +484,13 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     without waiting (``nowait_*``: the servos slewing from ``angles0`` at each
     plant's rate as the task starts) and the slew's duration at the rated servo
     speed and at the stress block's slowest (``slew_time_rated``, ``slew_time_slowest``,
-    s), and its largest angle change (``slew_deg``).
+    s), and its largest angle change (``slew_deg``). ``health``: the thrusters'
+    (known and true) health, e.g. a contingency's dead thruster.
     """
-    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
+    s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1), health=health)
     x = config.to_vector()[None]
     nom = s.fitness(x)[0]
-    rms, bow, energy, total, lost = _rollout_figures(s, x, tests, None)
+    rms, bow, energy, total, lost = _rollout_figures(s, x, tests, None, health)
     row = {"nominal_rms": nom.rms, "nominal_rms_bow": nom.rms_bow,
            "nominal_energy": nom.energy, "objective": nom.objective, "nominal_lost": nom.lost,
            "test_mean_rms": float(rms.mean()), "test_worst_rms": float(rms.max()),
@@ -477,7 +500,7 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
            "lost": int(lost.sum()), "lost_control": bool(lost.any())}
     if stress is None:
         return row
-    rms, bow, energy, total, lost = _rollout_figures(s, x, stress, None)
+    rms, bow, energy, total, lost = _rollout_figures(s, x, stress, None, health)
     row.update(stress_mean_rms=float(rms.mean()),
                stress_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
                stress_worst_rms=float(rms.max()), stress_worst_rms_bow=float(bow.max()),
@@ -488,7 +511,7 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     own = x[0, :2 * vehicle.thrusters.n]
     row["slews"] = angles0 is not None and bool(np.any(np.asarray(angles0) != own))
     if row["slews"]:
-        rms, _, _, _, lost = _rollout_figures(s, x, stress, angles0)
+        rms, _, _, _, lost = _rollout_figures(s, x, stress, angles0, health)
         slowest = vehicle.stress.servo_rate[0] if vehicle.stress is not None else 1.0
         row.update(nowait_mean_rms=float(rms.mean()),
                    nowait_p95_rms=float(np.percentile(rms, STRESS_PERCENTILE)),
@@ -541,4 +564,4 @@ def config_summary(config):
 
 __all__ = ["JointResult", "Population", "Sweep", "config_summary", "gains_only", "held",
            "optimize_joint", "optimize_static", "plant_objectives", "score_design",
-           "score_sweep", "slew_time", "stress_set", "sweep", "test_set"]
+           "score_sweep", "selection_plants", "slew_time", "stress_set", "sweep", "test_set"]

@@ -22,7 +22,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from auv_reconfig.core.mission import load_mission
-from auv_reconfig.core.sequencer import mission_tasks
+from auv_reconfig.core.policy import mission_tasks
 from auv_reconfig.ros import conversions as cv
 from auv_reconfig_interfaces.msg import MissionStatus, PropulsionConfig, TaskSpec
 from auv_reconfig_interfaces.srv import InjectFault, Reconfigure

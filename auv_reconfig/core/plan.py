@@ -50,6 +50,11 @@ from .settings import BUDGET_LIMITS, OptimizerSettings
 FORMAT = 2  # bump when what a plan means changes (its entries are then recomputed)
 KINDS = ("plan", "dead", "stuck")  # the planned configuration and the two contingencies
 CONTINGENCIES = KINDS[1:]
+# An entry's test-set figures (``designs.score_design``'s; the study's extra columns stay out
+# of a plan file, so that the shipped plans are what ``solve`` computes).
+TEST_FIGURES = ("nominal_rms", "nominal_rms_bow", "nominal_energy", "objective",
+                "test_mean_rms", "test_worst_rms", "test_worst_rms_bow", "test_mean_energy",
+                "test_plants", "lost", "lost_control")
 _PLAN_FIELDS = {"file", "population", "generations", "ensemble", "restarts",
                 "contingency_restarts", "seed", "draws"}
 
@@ -253,6 +258,7 @@ def solve(p):
     selection = score.ensemble_fitness(best.to_vector()[None])[0]
     tests = test_set(p.vehicle, p.budget.draws)
     figures = score_design(p.vehicle, p.flight_task, best, settings, tests, health=p.health)
+    figures = {k: v for k, v in figures.items() if k in TEST_FIGURES}
     return {"job": p.job.name, "genome": [float(v) for v in best.to_vector()],
             "selection": float(selection.objective),
             "search": dataclasses.asdict(result.best_ensemble),

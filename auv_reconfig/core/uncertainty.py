@@ -17,6 +17,19 @@ far the truth may be from it::
         velocity: 0.01           # m/s
         angular_rate_deg: 0.2
 
+Beside it a ``stress:`` block (``load_stress``) describes plants *beyond* the
+design block, for testing only: the same fields, each at least as wide as the
+design block's, plus factor ranges on the actuators' dynamics that no search
+varies::
+
+    stress:
+      added_mass: 0.3            # ± relative, as above (each >= the uncertainty block's)
+      ...
+      current_error: [0.2, 0.2, 0.0]
+      sensor_noise: {position: 0.02, attitude_deg: 0.4, velocity: 0.02, angular_rate_deg: 0.4}
+      thrust_time_constant: [0.5, 2.0]   # factor range on the thrust lag's time constant
+      servo_rate: [0.25, 1.0]            # factor range on the servos' rate limit
+
 A ``Perturbation`` is one truth plant inside that block (factors on the nominal
 parameters, a current error, a noise seed); an ``Ensemble`` is K of them,
 drawn from a seed (common random numbers: every candidate of one optimiser
@@ -82,9 +95,64 @@ class Uncertainty:
                     or np.any(np.asarray(self.current_error) > 0) or self.sensor_noise.any)
 
 
+@dataclass(frozen=True)
+class Stress:
+    """The ``stress:`` block: plants beyond the design block (module docstring).
+
+    ``block`` has the uncertainty block's fields (each half-width at least the
+    design block's); ``time_constant`` and ``servo_rate`` are (low, high) factor
+    ranges on the thrust lag's time constant and on the servos' rate limit.
+    """
+
+    block: Uncertainty = Uncertainty()
+    time_constant: tuple = (1.0, 1.0)
+    servo_rate: tuple = (1.0, 1.0)
+
+
+_STRESS_FIELDS = _FIELDS | {"thrust_time_constant", "servo_rate"}
+
+
 def load_uncertainty(f):
     """Read a vehicle file's ``uncertainty`` block (a ``schema.Fields`` view)."""
     f.reject_unknown(_FIELDS)
+    return _load_block(f)
+
+
+def load_stress(f, design):
+    """Read a vehicle file's ``stress`` block (a ``schema.Fields`` view); None when absent.
+
+    ``design`` is the vehicle's uncertainty block: every half-width of the stress
+    block must be at least its own (ValueError naming the field otherwise).
+    """
+    if not f.data:
+        return None
+    f.reject_unknown(_STRESS_FIELDS)
+    block = _load_block(f)
+    for g in _GROUPS:
+        if getattr(block, g) < getattr(design, g):
+            raise f.error(g, f"must be at least the uncertainty block's ±{getattr(design, g):g} "
+                          "(the stress set lies beyond the design block)", getattr(block, g))
+    if np.any(np.asarray(block.current_error) < np.asarray(design.current_error)):
+        raise f.error("current_error", "must be at least the uncertainty block's "
+                      f"{list(design.current_error)} m/s on each axis",
+                      list(block.current_error))
+    for name in ("position", "attitude", "velocity", "angular_rate"):
+        if getattr(block.sensor_noise, name) < getattr(design.sensor_noise, name):
+            key = name + ("_deg" if name in ("attitude", "angular_rate") else "")
+            raise f.error(f"sensor_noise.{key}", "must be at least the uncertainty block's",
+                          f.sub("sensor_noise").raw(key, 0.0))
+    ranges = {}
+    for key, hi in (("thrust_time_constant", 20.0), ("servo_rate", 100.0)):
+        lo_f, hi_f = f.vector(key, 2, (1.0, 1.0), lo=0.01, hi=hi)
+        if lo_f > hi_f:
+            raise f.error(key, "needs [low, high] factors with low <= high", [lo_f, hi_f])
+        ranges[key] = (lo_f, hi_f)
+    return Stress(block=block, time_constant=ranges["thrust_time_constant"],
+                  servo_rate=ranges["servo_rate"])
+
+
+def _load_block(f):
+    """An Uncertainty from the fields of ``f`` (unknown fields already rejected)."""
     values = {g: f.float(g, 0.0, lo=0.0, hi=0.9) for g in _GROUPS}
     values["current_error"] = f.vector("current_error", 3, (0.0, 0.0, 0.0), lo=0.0, hi=2.0)
     n = f.sub("sensor_noise", {})
@@ -105,6 +173,9 @@ class Perturbation:
     (N,) multiply the nominal values, ``mass`` scales mass, inertia and
     displaced volume together; ``current_error`` (3,) m/s is added to the
     planned current to give the true one; ``noise_seed`` < 0 means exact sensors.
+    ``time_constant`` multiplies the thrust lag's time constant and ``servo_rate``
+    the orientation servos' rate limit (the stress set varies them; the
+    uncertainty block does not).
     """
 
     added_mass: np.ndarray
@@ -114,6 +185,8 @@ class Perturbation:
     thrust: np.ndarray
     current_error: np.ndarray
     noise_seed: int = -1
+    time_constant: float = 1.0
+    servo_rate: float = 1.0
 
     @classmethod
     def nominal(cls, n_thrusters):
@@ -123,7 +196,7 @@ class Perturbation:
     @classmethod
     def from_factors(cls, n_thrusters, added_mass=1.0, linear_damping=1.0,
                      quadratic_damping=1.0, mass=1.0, thrust=1.0, current_error=(0, 0, 0),
-                     noise_seed=-1):
+                     noise_seed=-1, time_constant=1.0, servo_rate=1.0):
         """A perturbation from scalar (or per-DOF / per-thruster) factors; ValueError if bad."""
         def vec(name, value, size, lo=0.05, hi=20.0):
             a = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
@@ -138,14 +211,17 @@ class Perturbation:
         return cls(vec("added_mass", added_mass, 6), vec("linear_damping", linear_damping, 6),
                    vec("quadratic_damping", quadratic_damping, 6),
                    float(vec("mass", mass, 1, 0.5, 2.0)[0]),
-                   vec("thrust", thrust, n_thrusters, 0.0, 2.0), err, int(noise_seed))
+                   vec("thrust", thrust, n_thrusters, 0.0, 2.0), err, int(noise_seed),
+                   float(vec("time_constant", time_constant, 1, 0.05, 20.0)[0]),
+                   float(vec("servo_rate", servo_rate, 1, 0.01, 100.0)[0]))
 
     @property
     def is_nominal(self):
         """True when this truth is the nominal model with exact sensors."""
         return (all(np.all(getattr(self, g) == 1.0) for g in ("added_mass", "linear_damping",
                                                               "quadratic_damping", "thrust"))
-                and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0)
+                and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0
+                and self.time_constant == 1.0 and self.servo_rate == 1.0)
 
     def apply(self, vehicle):
         """The truth Vehicle: ``vehicle`` with this perturbation's parameters."""
@@ -165,6 +241,9 @@ class Perturbation:
         return (f"added mass x{f(self.added_mass)}, damping x{f(self.linear_damping)}/"
                 f"{f(self.quadratic_damping)}, mass x{self.mass:.2f}, thrust x{f(self.thrust)}, "
                 f"current error {np.round(self.current_error, 3).tolist()} m/s"
+                + (f", thrust lag x{self.time_constant:.2f}" if self.time_constant != 1.0
+                   else "")
+                + (f", servo rate x{self.servo_rate:.2f}" if self.servo_rate != 1.0 else "")
                 + (", noisy sensors" if self.noise_seed >= 0 else ""))
 
     def to_dict(self):
@@ -173,7 +252,8 @@ class Perturbation:
                 "linear_damping": self.linear_damping.tolist(),
                 "quadratic_damping": self.quadratic_damping.tolist(), "mass": self.mass,
                 "thrust": self.thrust.tolist(), "current_error": self.current_error.tolist(),
-                "noise_seed": self.noise_seed}
+                "noise_seed": self.noise_seed, "time_constant": self.time_constant,
+                "servo_rate": self.servo_rate}
 
 
 def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True, unit=None):
@@ -302,7 +382,10 @@ class Ensemble:
                     rng = np.random.default_rng(np.random.SeedSequence([p.noise_seed,
                                                                         _NOISE_STREAM]))
                     noise[k] = rng.standard_normal((steps, 12)) * sigma
-        return Truth(plant=plants, v_c=v_c, noise=noise)
+        t = vehicle.thrusters
+        tau_t = np.array([t.time_constant * p.time_constant for p in self.members])
+        servo_rate = np.array([t.max_rate * p.servo_rate for p in self.members])
+        return Truth(plant=plants, v_c=v_c, noise=noise, tau_t=tau_t, servo_rate=servo_rate)
 
     def thrust_factors(self):
         """(K, N) thrust-coefficient factors of the members."""

@@ -49,7 +49,7 @@ def _start(tmp_path, ros_env, started):
     while time.monotonic() < end:
         logs = list(out.glob('*/logs/simulator.log'))
         if logs and 'control loop closed' in logs[0].read_text():
-            return proc, logs[0].parent.parent
+            return proc, logs[0].resolve().parent.parent  # runs/latest is a link to it
         assert proc.poll() is None, proc.stdout.read()
         time.sleep(0.2)
     raise AssertionError('the loop did not close')

@@ -41,13 +41,14 @@ def busy():
 
 
 def _wait_for(path_glob, text, proc, timeout=180):
-    """Wait until a file matching ``path_glob`` contains ``text``; its path."""
+    """Wait until a file matching ``path_glob`` contains ``text``; its path (links resolved:
+    ``runs/latest`` points at the run folder, whose name the processes' command lines carry)."""
     root, pattern = path_glob
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         for f in Path(root).glob(pattern):
             if text in f.read_text(errors='replace'):
-                return f
+                return f.resolve()
         assert proc.poll() is None, proc.stdout.read()
         time.sleep(0.2)
     raise AssertionError(f'{text!r} never appeared in {root}/{pattern}')

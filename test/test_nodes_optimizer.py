@@ -200,8 +200,12 @@ def test_zero_budget_fields_mean_the_node_defaults(running):
     res = call(client_node, cex, req)
     assert res.success, res.message
     assert res.stopped_by == 'generations' and res.generations_done == 2
-    # The node's 3 plants, joined by the worst corners of the scenario augmentation.
-    assert res.chosen_ensemble.members == 3 + core_optimizer.OptimizerSettings().adversarial
+    # The answer is scored against the given configuration on the check plants: the
+    # node's 3 plants and every corner of the uncertainty block.
+    from auv_reconfig.core.uncertainty import corners
+
+    v = node.vehicle
+    assert res.chosen_ensemble.members == 3 + len(corners(v.uncertainty, v.thrusters.n))
 
 
 def test_an_angle_typed_at_a_bound_with_four_decimals_is_the_bound(running):

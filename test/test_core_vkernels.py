@@ -406,7 +406,7 @@ def test_every_stage_compiles_to_packed_instructions(missions):
     scratch = np.zeros(vkernels._nrows.py_func(len(nt))[-1])
     stages = {"_sense": (scratch,), "_command": (scratch,), "_allocate": (scratch, nt),
               "_account": (scratch, nt, False), "_thrust_wrenches": (scratch, nt),
-              "_rk_first": (scratch,), "_rk_mid": (scratch, 0.5, 0.01), "_rk_last": (scratch,),
+              "_rk_first": (scratch,), "_rk_mid": (scratch, 0.5), "_rk_last": (scratch,),
               "_lag_and_check": (scratch, nt)}
     for name, args in stages.items():
         fresh = numba.njit(**dict(vkernels.JIT, cache=False))(getattr(vkernels, name).py_func)

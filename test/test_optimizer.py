@@ -212,6 +212,9 @@ def test_a_deadline_inside_the_first_batch_answers_with_the_configuration_in_use
     """No candidate scored whole before the deadline: the answer is what flies now, at once."""
     vehicle, task = problem
     settings = _small(population=2000, generations=40, deadline=0.05)
+    # A process's first call loads the compiled kernels (0.3-0.6 s here), which no deadline
+    # can cut; the optimizer node does it before it serves. Timed: the calls after it.
+    optimize(vehicle, task, vehicle.baseline_configuration, settings)
     res = optimize(vehicle, task, vehicle.baseline_configuration, settings)
     assert res.stopped_by == "deadline" and res.generations_done == 0
     assert res.wall_time < 0.05 + 0.5

@@ -41,8 +41,10 @@ def busy():
 
 
 def _wait_for(path_glob, text, proc, timeout=180):
-    """Wait until a file matching ``path_glob`` contains ``text``; its path (links resolved:
-    ``runs/latest`` points at the run folder, whose name the processes' command lines carry)."""
+    """Wait until a file matching ``path_glob`` contains ``text``; its path, links resolved.
+
+    ``runs/latest`` points at the run folder, whose name the processes' command lines carry.
+    """
     root, pattern = path_glob
     end = time.monotonic() + timeout
     while time.monotonic() < end:

@@ -136,11 +136,16 @@ def test_two_missions_started_at_once_on_the_same_names_one_is_refused(tmp_path,
     assert not list((tmp_path / name).glob('*/logs')), name
 
 
-def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs):
-    """Killed while it refines the next task: asked again at once when it is back."""
-    mission = write_short_mission(tmp_path, **LONGER)
+def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs,
+                                                                  busy):
+    """Killed while it refines the next task, both cores busy: asked again when it is back."""
+    # A 41 s transit at a real-time factor of 1 gives the look-ahead a 28.7 s deadline: room
+    # for the restart (1 s back-off, then the new process loads at nice 10 beside the loop
+    # and two spinners: about 20 s here) and the search sent again with what is left.
+    farther = {**LONGER, 'start: [0.0, 0.0, 3.0]': 'start: [-9.0, 0.0, 3.0]'}
+    mission = write_short_mission(tmp_path, **farther)
     out = tmp_path / 'runs'
-    proc = start(mission, out, ros_env, '--no-record')
+    proc = start(mission, out, ros_env, '--no-record', rtf='1')
     procs.append(proc)
     log = _wait_for((out, '*/logs/supervisor.log'), 'survey: asking for a refinement', proc)
     run_dir = log.parent.parent

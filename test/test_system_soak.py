@@ -68,6 +68,8 @@ def _fly_one(directory, env, procs):
 @pytest.mark.timeout(SOAK_MISSIONS * 240)
 def test_no_crash_in_a_soak_of_missions_with_faults_and_a_busy_optimizer(tmp_path, ros_env,
                                                                         procs):
+    # The outside client speaks on the test's domain: the bring-up is pinned to it.
+    ros_env = {**ros_env, 'AUV_RECONFIG_DOMAIN_ID': ros_env['ROS_DOMAIN_ID']}
     supervisor_logs, optimizer_logs = [], []
     for i in range(SOAK_MISSIONS):
         directory = tmp_path / f'mission_{i}'

@@ -211,13 +211,15 @@ def test_the_kernels_stop_inside_a_batch_and_the_rest_is_unchanged(problem, kern
 def test_a_deadline_inside_the_first_batch_answers_with_the_configuration_in_use(problem):
     """No candidate scored whole before the deadline: the answer is what flies now, at once."""
     vehicle, task = problem
-    settings = _small(population=2000, generations=40, deadline=0.05)
+    # 1 ms: less than any lane's flight on any machine (a block of 8 lanes flies the 240
+    # steps in about 0.3 ms on a quiet one, so a 50 ms deadline let whole blocks finish).
+    settings = _small(population=2000, generations=40, deadline=0.001)
     # A process's first call loads the compiled kernels (0.3-0.6 s here), which no deadline
     # can cut; the optimizer node does it before it serves. Timed: the calls after it.
     optimize(vehicle, task, vehicle.baseline_configuration, settings)
     res = optimize(vehicle, task, vehicle.baseline_configuration, settings)
     assert res.stopped_by == "deadline" and res.generations_done == 0
-    assert res.wall_time < 0.05 + 0.5
+    assert res.wall_time < 0.001 + 0.5
     assert np.array_equal(res.best.to_vector(), vehicle.baseline_configuration.to_vector())
     assert res.best_fitness == res.current_fitness
 

@@ -253,6 +253,7 @@ class SupervisorNode(SuiteNode):
         self._now = 0.0
         self._rtf = None  # (sim, wall) anchor of the measured real-time factor
         self._rtf_value = 1.0
+        self._rtf_measured = False
         self._health = ThrusterHealth.healthy(self.vehicle.thrusters.n)
         self._injected = set()
         self._fault_log = []
@@ -463,9 +464,13 @@ class SupervisorNode(SuiteNode):
             self._rtf = (t, wall)
             return
         dt_sim, dt_wall = t - self._rtf[0], wall - self._rtf[1]
-        if dt_wall >= 2.0:
+        # The first figure after 0.25 s: the first task's look-ahead goes out at its start,
+        # about a second into the loop, and its deadline is the flying task's wall time at
+        # this rate (the default 1 would give a 30 s search for a 16 s transit at rate 5).
+        if dt_wall >= (2.0 if self._rtf_measured else 0.25):
             self._rtf_value = dt_sim / dt_wall
             self._rtf = (t, wall)
+            self._rtf_measured = True
 
     # -- actions -------------------------------------------------------------------
     def _do(self, actions):

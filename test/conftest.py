@@ -52,3 +52,14 @@ def procs():
     yield started
     for p in started:
         stop(p)
+
+
+@pytest.fixture
+def context():
+    """A fresh rclpy context for in-process nodes, shut down afterwards."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)

@@ -13,7 +13,6 @@ import threading
 import time
 
 import pytest
-import rclpy
 from foxglove_client import WebSocket, decoder, listen
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -26,14 +25,6 @@ from auv_reconfig.ros import names
 from auv_reconfig.ros.qos import LOOP_QOS
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 @pytest.mark.parametrize('host', ['0.0.0.0', '192.168.1.10', '::', 'example.org'])

@@ -22,14 +22,6 @@ from auv_reconfig.ros import conversions as cv
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def make(cls, context, **overrides):
     params = [Parameter(k, value=v) for k, v in overrides.items()]
     return cls(context=context, namespace='auv', parameter_overrides=params)

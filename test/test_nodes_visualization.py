@@ -27,14 +27,6 @@ from auv_reconfig.ros.qos import VISUAL_QOS
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _spin(executor, seconds):
     end = time.monotonic() + seconds
     while time.monotonic() < end:

@@ -527,8 +527,12 @@ class SupervisorNode(SuiteNode):
             f'{rec.t_start - rec.t_change:.2f} s sim after '
             f'{"the mission start" if rec.index == 0 else "the previous task"}; angles within '
             f'{math.degrees(rec.angle_error):.3f} deg)')
-        # The integral of this step arrives after its odometry (_on_integral).
-        rec.w0 = None
+        # The controller's integral of this step usually arrives after its odometry
+        # (_on_integral), but under load it can come first: then it is the latest one (the
+        # controller cannot take the next step before this odometry's reference went out).
+        here = self._integral
+        rec.w0 = [float(v) for v in here[1]] \
+            if here is not None and here[0] == round(rec.t_start * 1e9) else None
         self._publish_status()
 
     def _finished(self, fin):

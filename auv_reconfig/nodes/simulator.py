@@ -8,9 +8,12 @@ for step. ``real_time_factor`` sets the pace (0 or inf: as fast as the loop
 closes); it is kept as an average: a loop that fell behind (e.g. while the GA
 shares the CPU) catches up afterwards, unless it is more than ``CATCH_UP`` s of
 wall time late. A command that has not arrived within ``command_timeout`` s of
-wall time is missed: the step is taken with the last command and counted.
-Mean / p99 of the wall period per step, loop latency and missed steps go to the
-log every ``stats_period`` s and at exit, and to ``stats_file`` (JSON) when set.
+wall time (and is still missing one watchdog period later, so that a command
+queued while this process was held up is not mistaken for a lost one) is missed:
+the step is taken with the last command and counted. Mean / p99 / max of the wall
+period per step and of the loop latency (with the sim time of the slowest step),
+and the missed steps go to the log every ``stats_period`` s and at exit, and to
+``stats_file`` (JSON) when set.
 
 Truth and nominal: the plant integrates the *truth*, which may differ from the
 vehicle file's nominal model the controller, allocator and optimizer use:
@@ -133,6 +136,7 @@ class LoopStats:
     def __init__(self):
         self.periods = []
         self.latencies = []
+        self.worst_latency = (0.0, 0.0)  # (latency s, sim time) of the slowest command
         self.missed = 0
         self.steps = 0
         self.wall_start = None
@@ -150,7 +154,7 @@ class LoopStats:
                     'max_ms': float(a.max())}
         wall = (self.wall_last - self.wall_start) if self.wall_start else 0.0
         return {'steps': self.steps, 'missed_steps': self.missed, 'period': stat(self.periods),
-                'latency': stat(self.latencies),
+                'latency': {**stat(self.latencies), 'max_at_s': self.worst_latency[1]},
                 'rtf': (self.sim_time - self.sim_start) / wall if wall > 0 else 0.0,
                 'wall_time': wall, 'sim_time': self.sim_time}
 
@@ -240,7 +244,9 @@ class SimulatorNode(SuiteNode):
         # Wall-clock timers: on sim time they would wait on the /clock this node itself
         # publishes, and the watchdog could never fire while the loop is stuck.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(min(self.timeout / 4, 0.05), self._on_watchdog, clock=steady)
+        self._watch_period = min(self.timeout / 4, 0.05)
+        self._overdue = None  # (stamp, wall) of the step first seen without its command
+        self.create_timer(self._watch_period, self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
         self._start_visualization(steady, float(p['visualization_rate_hz']))
         if self._offering:
@@ -303,7 +309,10 @@ class SimulatorNode(SuiteNode):
             self.stats.sim_start = self.plant.time
             self.get_logger().info('control loop closed; stepping')
         else:
-            self.stats.latencies.append(now - self._sent_at)
+            latency = now - self._sent_at
+            if latency > self.stats.worst_latency[0]:
+                self.stats.worst_latency = (latency, self.plant.time)
+            self.stats.latencies.append(latency)
         self._last_command = u
         self._advance(u)
 
@@ -328,11 +337,23 @@ class SimulatorNode(SuiteNode):
                 self._offering = True
                 self._publish()
             return
-        if self._finished or time.monotonic() - self._sent_at < self.timeout:
+        now = time.monotonic()
+        if self._finished or now - self._sent_at < self.timeout:
             return
         if not self._loop_closed:
             self._publish()  # nobody answered yet: offer the first step again
             return
+        # A command that came in time can still be queued behind this callback when this
+        # process itself was held up: a step is missed only when a second look, a watchdog
+        # period later (not a backlog of ticks run back to back), still finds no command.
+        stamp = self._stamp()
+        first_look = self._overdue
+        if first_look is None or first_look[0] != stamp:
+            self._overdue = (stamp, now)
+            return
+        if now - first_look[1] < 0.5 * self._watch_period:
+            return
+        self._overdue = None
         self.stats.missed += 1
         self.get_logger().warn(f'thruster command for t = {self.plant.time:.3f} s missing '
                                f'after {self.timeout} s; stepping with the last one '

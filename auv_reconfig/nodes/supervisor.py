@@ -568,10 +568,14 @@ class SupervisorNode(SuiteNode):
             executor.spin_once(timeout_sec=0.05)
 
     # -- the optimizer -----------------------------------------------------------------
-    def _server(self):
-        """The optimizer process serving now: the gid of its progress publisher, or None."""
-        infos = self.get_publishers_info_by_topic(self._progress_topic)
-        return bytes(infos[0].endpoint_gid) if infos else None
+    def _servers(self):
+        """The optimizer processes in the graph: the gids of their progress publishers.
+
+        A killed process stays in the graph until its DDS lease runs out (20 s by
+        default), beside the process that replaced it.
+        """
+        return {bytes(i.endpoint_gid)
+                for i in self.get_publishers_info_by_topic(self._progress_topic)}
 
     def _send(self, req):
         if not self.client.service_is_ready():
@@ -601,7 +605,7 @@ class SupervisorNode(SuiteNode):
         now = time.monotonic()
         future = self.client.call_async(msg)
         self._request = {'req': req, 'future': future, 'sent': now, 'seen': now,
-                         'server': self._server()}
+                         'servers': self._servers()}
         self.when_done(future, self._on_answer)
         self.get_logger().info(f'{req.task.name}: asking for a refinement of '
                                f'{req.baseline.name} ({req.kind}, deadline '
@@ -653,21 +657,22 @@ class SupervisorNode(SuiteNode):
         if inflight is None:
             return
         req = inflight['req']
-        server = self._server() if self.client.service_is_ready() else None
-        if server is not None and inflight['server'] is not None and \
-                server != inflight['server']:
-            # A new optimizer process: the old one took the request with it.
+        servers = self._servers() if self.client.service_is_ready() else set()
+        known = inflight['servers']  # the processes there when it was sent
+        if known and servers - known:
+            # A new optimizer process (the old one, killed, may linger in the graph until
+            # its lease ends): the old one took the request with it.
             self._request = None
             self._do(self.policy.resend(now))
             return
-        if server is not None:
+        if servers:
             inflight['seen'] = now
-            inflight['server'] = inflight['server'] or server
+            inflight['servers'] = known or servers
         elif now - inflight['seen'] > GONE_AFTER and not inflight.get('gone'):
             inflight['gone'] = True
             self.get_logger().warn(f'{req.task.name}: the optimizer went away while refining; '
                                    'asking again as soon as it is back')
-        if inflight.get('gone') and server is not None:
+        if inflight.get('gone') and servers:
             self._request = None
             self._do(self.policy.resend(now))
             return

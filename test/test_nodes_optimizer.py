@@ -259,3 +259,41 @@ def test_conversions_round_trip_a_task():
     msg.center = Point(x=math.inf, y=0.0, z=0.0)
     with pytest.raises(ValueError, match='task.center'):
         cv.task_from_msg(msg)
+
+
+
+RENICE = """
+import os, threading, time
+from pathlib import Path
+from auv_reconfig.nodes.optimizer import renice_threads, thread_ids
+start = os.nice(0)
+ready = threading.Event()
+def sleeper():
+    ready.set()
+    time.sleep(2.0)
+threading.Thread(target=sleeper, daemon=True).start()
+ready.wait()
+kept = thread_ids() - {threading.get_native_id()}
+worker = threading.Thread(target=sleeper, daemon=True)
+worker.start()  # before the renice, not kept: a numba worker started by the warm-up
+renice_threads(7, keep=kept)
+later = threading.Thread(target=sleeper, daemon=True)
+later.start()
+time.sleep(0.2)
+print('start', start)
+for task in sorted(Path('/proc/self/task').iterdir()):
+    nice = (task / 'stat').read_text().rsplit(')', 1)[1].split()[16]  # field 19
+    print(int(task.name) in kept, nice)
+"""
+
+
+def test_renice_reaches_the_search_threads_not_the_middlewares():
+    """The warm-up's workers, the main thread and later threads go to nice 7; kept ones stay."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, '-c', RENICE], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.splitlines()
+    (_, start), *rows = [line.split() for line in out]
+    assert sorted(n for k, n in rows if k == 'False') == ['7', '7', '7'], out
+    assert {n for k, n in rows if k == 'True'} == {start} and start != '7', out

@@ -43,6 +43,7 @@ import os
 import threading
 import time
 from datetime import UTC, datetime
+from pathlib import Path
 
 import numba
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -119,6 +120,30 @@ _SETTINGS = ('algorithm', 'w_track', 'w_energy', 'aggregate', 'sampling', 'valid
 PREEMPT_WAIT = 5.0  # s a mission request waits for a preempted search to answer
 
 
+def thread_ids():
+    """Native ids of this process's threads now (empty where the OS does not list them)."""
+    tasks = Path('/proc/self/task')
+    return {int(t.name) for t in tasks.iterdir()} if tasks.is_dir() else set()
+
+
+def renice_threads(niceness, keep=()):
+    """Give this process's threads but those in ``keep`` the niceness ``niceness``.
+
+    On Linux ``setpriority`` on a thread id sets that thread alone, and a thread
+    started later inherits its creator's; the calling thread is always set.
+    Elsewhere the process's own niceness is raised (POSIX semantics).
+    """
+    tids = thread_ids()
+    if not tids:
+        os.nice(max(0, niceness - os.nice(0)))
+        return
+    for tid in (tids - set(keep)) | {threading.get_native_id()}:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, niceness)
+        except ProcessLookupError:
+            pass  # the thread ended meanwhile
+
+
 class OptimizerNode(SuiteNode):
     """The reconfiguration service (see module docstring)."""
 
@@ -127,15 +152,20 @@ class OptimizerNode(SuiteNode):
         p = declare(self, PARAMS, on_change=self._on_change, check=self._check)
         self.p = dict(p)
         self.vehicle = load_vehicle(resolve_path(p['vehicle_file'], 'vehicle_file'))
-        # Before the warm-up creates numba's worker threads, so that they inherit it; at
-        # least this politeness (a process is never made greedier, nor niced twice).
-        self.nice = os.nice(max(0, int(p['nice']) - os.nice(0)))
+        # At least this politeness (a process is never made greedier, nor niced twice),
+        # set once the warm-up has loaded the kernels at full priority (a restarted
+        # optimizer is back in seconds even beside a busy loop), on the search's threads:
+        # this one, numba's workers and those started later. The middleware's, started
+        # with the context, keep their priority: requests and discovery are not starved.
+        self.nice = max(int(p['nice']), os.nice(0))
+        middleware = thread_ids() - {threading.get_native_id()}
         self.cache = core_optimizer.ResultCache() if p['cache'] else None
         self._lock = threading.Lock()
         self._busy = None  # (task name, UTC start, monotonic start, priority)
         self._preempted = False  # the running search was stopped for a mission request
         self._cancel = threading.Event()
         self._warm_up()
+        renice_threads(self.nice, keep=middleware)
         self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
                                          STATUS_QOS)
         self.group = ReentrantCallbackGroup()

@@ -8,7 +8,8 @@ applied (measured thruster angles reached the new targets); the per-task RMS of 
 run is within 10 % of the in-process rollout of the same configuration from
 the same initial state (and equal, to rounding, to the core.plant loop started
 with the same thrusts too: the lockstep loop loses nothing); no control step
-missed; and no process is left.
+missed; each node's CPU per control step measured and printed; and no process
+is left.
 """
 
 import json
@@ -69,6 +70,13 @@ def test_short_mission_across_processes(tmp_path, ros_env, procs):
     # the loop's speed without failing on a busy machine.
     assert loop['rtf'] >= 2.0, loop
     assert loop['steps'] > sum(t.steps for t in tasks)
+    # Each node's CPU per control step over the loop (the bring-up's meter), in the summary.
+    cpu = loop['cpu_ms_per_step']
+    loop_nodes = ('simulator', 'controller', 'allocator', 'supervisor')
+    assert set(cpu) == {*loop_nodes, 'optimizer', 'loop_total'}, cpu
+    assert all(0.0 < cpu[n] < 100.0 for n in loop_nodes), cpu
+    assert cpu['loop_total'] == pytest.approx(sum(cpu[n] for n in loop_nodes))
+    assert f"CPU {cpu['loop_total']:.2f} ms per step (" in stdout
     print('\n'.join(report), f"\nloop {loop['period']}, rtf {loop['rtf']:.2f}, wall {wall:.1f} s")
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert [r['name'] for r in summary['tasks']] == [t.name for t in tasks]

@@ -18,7 +18,8 @@ gets SIGTERM from the kernel).
 The run goes to ``<output>/<UTC timestamp>/`` (and ``<output>/latest`` points at
 it): node logs, the run's parameter
 overrides per node (``params/``), ``results.json`` (supervisor),
-``loop_stats.json`` (simulator), the messages each node published
+``loop_stats.json`` (simulator; the bring-up adds each node's CPU ms per
+control step over the loop, ``app.cpu``), the messages each node published
 (``counts/``), ``summary.json`` and, when recorded, ``bag/`` (repaired if a
 recorder was killed) plus the report of ``auv-reconfig report``. At the end a
 per-task table is printed: configuration chosen, tracking RMS and energy of the
@@ -40,6 +41,7 @@ from pathlib import Path
 
 from auv_reconfig.app import suite
 from auv_reconfig.app.common import Parser, UsageError
+from auv_reconfig.app.cpu import LOOP_NODES, CpuMeter
 from auv_reconfig.ros import names
 
 NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER and not n.on_request)
@@ -467,6 +469,10 @@ class Suite:
         """Every child process ever started."""
         return self.dead + list(self.children.values())
 
+    def running(self):
+        """(name, pid) of every live child."""
+        return [(name, c.proc.pid) for name, c in self.children.items() if c.poll() is None]
+
 
 def run(args):
     """Run the mission; return the exit status."""
@@ -524,6 +530,7 @@ def run(args):
         interrupted.append(signum)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    cpu = CpuMeter()
     status = 1
     t0 = time.monotonic()
     try:
@@ -567,6 +574,7 @@ def run(args):
                       file=sys.stderr)
                 status = 1
                 break
+            cpu.sample(nodes.running(), time.monotonic())
             time.sleep(0.1)
     finally:
         stop_all(nodes.all())
@@ -574,7 +582,7 @@ def run(args):
             signal.signal(s, h)
     wall = time.monotonic() - t0
     bags = repair_bags(run_dir) if record else []
-    summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags, truth)
+    summary = summarise(mission, tasks, run_dir, wall, nodes.events, bags, truth, cpu)
     if summary is not None:
         print(format_table(summary))
         lost = {t: c for t, c in (summary.get('messages') or {}).items()
@@ -676,12 +684,15 @@ def message_counts(run_dir, bags):
             for t in sorted(set(published) | set(recorded))}
 
 
-def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=None):
+def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=None,
+              cpu=None):
     """Per-task figures of the run with the in-process comparisons; writes summary.json.
 
     The comparison flies each task's configuration in-process from the state, the
     integral and the thrust the task started with, with the controller's current
     estimate the task flew with and the run's truth plant (``perturbation``).
+    With ``cpu`` (a ``CpuMeter`` of the run) the loop statistics gain each node's
+    CPU ms per control step over the loop's window (``loop_stats.json`` rewritten).
     """
     import numpy as np
 
@@ -698,6 +709,10 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
         loop = json.loads((run_dir / 'loop_stats.json').read_text())
     except (OSError, ValueError):
         loop = None
+    if loop is not None and cpu is not None:
+        start, end = loop.get('wall_window') or (None, None)
+        loop['cpu_ms_per_step'] = cpu.per_step(start, end, loop.get('steps'))
+        _write_json(run_dir / 'loop_stats.json', loop)
     vehicle = mission.vehicle
     base = vehicle.baseline_configuration
     rows = []
@@ -728,6 +743,13 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
                'messages': counts}
     (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _write_json(path, data):
+    """``data`` to ``path`` as JSON, atomically (a crash leaves the old file whole)."""
+    tmp = path.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
 
 
 def _f(v, fmt):
@@ -782,7 +804,8 @@ def format_table(summary):
             f"control loop: {loop['steps']} steps, period mean {loop['period']['mean_ms']:.2f} "
             f"ms, p99 {loop['period']['p99_ms']:.2f} ms, latency mean "
             f"{loop['latency']['mean_ms']:.2f} ms p99 {loop['latency']['p99_ms']:.2f} ms, "
-            f"missed steps {loop['missed_steps']}, real-time factor {loop['rtf']:.2f}")
+            f"missed steps {loop['missed_steps']}, real-time factor {loop['rtf']:.2f}"
+            + _cpu_text(loop.get('cpu_ms_per_step')))
     counts = summary.get('messages') or {}
     if counts:
         lost = {t: c for t, c in counts.items() if c['recorded'] < c['published']}
@@ -795,6 +818,15 @@ def format_table(summary):
     lines.append(f"verdict: {verdict}: {summary.get('message') or ''}; wall time "
                  f"{summary['wall_time']:.1f} s")
     return '\n'.join(lines)
+
+
+def _cpu_text(cpu):
+    """', CPU x ms per step (node a, ...)' of the loop's nodes, or '' when not measured."""
+    if not cpu or 'loop_total' not in cpu:
+        return ''
+    parts = ', '.join(f'{k} {v:.2f}' for k, v in cpu.items() if k in LOOP_NODES)
+    search = f"; the optimizer's {cpu['optimizer']:.2f} apart" if 'optimizer' in cpu else ''
+    return f", CPU {cpu['loop_total']:.2f} ms per step ({parts}{search})"
 
 
 def main(argv=None):

@@ -156,7 +156,10 @@ class LoopStats:
         return {'steps': self.steps, 'missed_steps': self.missed, 'period': stat(self.periods),
                 'latency': {**stat(self.latencies), 'max_at_s': self.worst_latency[1]},
                 'rtf': (self.sim_time - self.sim_start) / wall if wall > 0 else 0.0,
-                'wall_time': wall, 'sim_time': self.sim_time}
+                'wall_time': wall, 'sim_time': self.sim_time,
+                # time.monotonic() is one clock for every process of the machine: the
+                # bring-up measures the nodes' CPU time over exactly this window.
+                'wall_window': [self.wall_start, self.wall_last]}
 
     def line(self):
         """One log line of the summary."""

@@ -29,6 +29,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -50,6 +51,7 @@ from auv_reconfig_interfaces.msg import RecorderStatus
 SUITE_TOPICS = tuple(names.topic_entries())
 # Graph topics no run needs in its log.
 _IGNORED = frozenset({'/rosout', '/parameter_events'})
+NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def parse_topic_entry(entry):
@@ -194,8 +196,11 @@ class Recorder(SuiteNode):
             self.get_logger().warning(f'not recording {name}: {exc}')
             self._subs[name] = (None, type_name, key)
             return
+        # No QoS-event handlers (rclpy adds two per subscription by default, which only
+        # log): the single-threaded executor rebuilds its wait set for every message, at a
+        # cost that grows with the entities in it. The QoS is matched to the publishers'.
         sub = self.create_subscription(cls, name, lambda data, n=name: self._on_message(n, data),
-                                       qos, raw=True)
+                                       qos, raw=True, event_callbacks=NO_EVENTS)
         if current is not None:
             if current[0] is not None:
                 self.destroy_subscription(current[0])
@@ -250,7 +255,7 @@ class Recorder(SuiteNode):
         if self.bag.failure is not None:
             return  # the bag ended at its last complete chunk; the node is stopping
         try:
-            if name not in self.bag.topics:
+            if not self.bag.has_topic(name):
                 offered = [profile_to_dict(i.qos_profile)
                            for i in self.get_publishers_info_by_topic(name)]
                 self.bag.add_topic(name, self._subs[name][1], offered)

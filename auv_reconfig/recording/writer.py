@@ -190,6 +190,10 @@ class BagWriter:
         """Registered topic names -> type names."""
         return {t.name: t.type for t in self._topics.values()}
 
+    def has_topic(self, name):
+        """Whether ``name`` was added (per message: no dictionary built)."""
+        return name in self._topics
+
     def counts(self):
         """Messages written so far per topic."""
         return {t.name: t.count for t in self._topics.values()}

@@ -140,8 +140,9 @@ def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_e
                                                                   busy):
     """Killed while it refines the next task, both cores busy: asked again when it is back."""
     # A 41 s transit at a real-time factor of 1 gives the look-ahead a 28.7 s deadline: room
-    # for the restart (1 s back-off, then the new process loads at nice 10 beside the loop
-    # and two spinners: about 20 s here) and the search sent again with what is left.
+    # for the restart (1 s back-off, then the new process loads its kernels at full priority
+    # beside the loop and two spinners: 3-6 s here) and the search sent again with what is
+    # left (the killed process lingers in the graph until its DDS lease ends: 20 s).
     farther = {**LONGER, 'start: [0.0, 0.0, 3.0]': 'start: [-9.0, 0.0, 3.0]'}
     mission = write_short_mission(tmp_path, **farther)
     out = tmp_path / 'runs'

@@ -251,7 +251,7 @@ class SimulatorNode(SuiteNode):
         self._overdue = None  # (stamp, wall) of the step first seen without its command
         self.create_timer(self._watch_period, self._on_watchdog, clock=steady)
         self.create_timer(float(p['stats_period']), self._on_stats, clock=steady)
-        self._start_visualization(steady, float(p['visualization_rate_hz']))
+        self._start_visualization(float(p['visualization_rate_hz']))
         if self._offering:
             self._publish()
         what = 'the nominal model' if truth.is_nominal else truth.describe()
@@ -270,7 +270,9 @@ class SimulatorNode(SuiteNode):
         if 'command_timeout' in new:
             self.timeout = float(new['command_timeout'])
         if 'visualization_rate_hz' in new:
-            self._set_visualization_rate(float(new['visualization_rate_hz']))
+            self._vis_timer = self.rate_timer(self._vis_timer,
+                                              float(new['visualization_rate_hz']),
+                                              self._on_visualization)
 
     # -- loop --------------------------------------------------------------------
     def _stamp(self):
@@ -446,7 +448,7 @@ class SimulatorNode(SuiteNode):
         return response
 
     # -- visualization ---------------------------------------------------------------
-    def _start_visualization(self, clock, rate_hz):
+    def _start_visualization(self, rate_hz):
         """Publishers of the markers (and /tf) and their wall-clock timer (none at 0 Hz)."""
         self._trail = Trail()
         self._drawn_at = None  # the step last drawn
@@ -460,17 +462,7 @@ class SimulatorNode(SuiteNode):
             self.pub_tf = self.create_publisher(TFMessage, names.TF, LOOP_QOS)
         else:
             self.get_logger().info(markers.tf_note())
-        self._vis_clock, self._vis_timer = clock, None
-        self._set_visualization_rate(rate_hz)
-
-    def _set_visualization_rate(self, rate_hz):
-        if self._vis_timer is not None:
-            self._vis_timer.cancel()
-            self.destroy_timer(self._vis_timer)
-            self._vis_timer = None
-        if rate_hz > 0.0:
-            self._vis_timer = self.create_timer(1.0 / rate_hz, self._on_visualization,
-                                                clock=self._vis_clock)
+        self._vis_timer = self.rate_timer(None, rate_hz, self._on_visualization)
 
     def _on_visualization(self):
         stamp = self._stamp()

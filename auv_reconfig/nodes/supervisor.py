@@ -317,7 +317,9 @@ class SupervisorNode(SuiteNode):
         if 'angle_tolerance_deg' in new:
             self.policy.s.angle_tolerance = math.radians(new['angle_tolerance_deg'])
         if 'visualization_rate_hz' in new:
-            self._set_visualization_rate(float(new['visualization_rate_hz']))
+            self._vis_timer = self.rate_timer(self._vis_timer,
+                                              float(new['visualization_rate_hz']),
+                                              self._on_visualization)
 
     # -- start gates -------------------------------------------------------------------
     def _gates_open(self):
@@ -805,18 +807,7 @@ class SupervisorNode(SuiteNode):
         self._structure = []  # Marker messages of the mission's structure
         self._ticks = 0
         self.pub_markers = self.create_publisher(MarkerArray, names.VISUALIZATION, VISUAL_QOS)
-        self._vis_timer = None
-        self._set_visualization_rate(rate_hz)
-
-    def _set_visualization_rate(self, rate_hz):
-        if self._vis_timer is not None:
-            self._vis_timer.cancel()
-            self.destroy_timer(self._vis_timer)
-            self._vis_timer = None
-        if rate_hz > 0.0:
-            self._vis_timer = self.create_timer(
-                1.0 / rate_hz, self._on_visualization,
-                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._vis_timer = self.rate_timer(None, rate_hz, self._on_visualization)
 
     def _on_visualization(self):
         if self._gate is not None or self._eta is None or not self._sent:

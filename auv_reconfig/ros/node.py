@@ -26,6 +26,7 @@ from collections import Counter
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -90,6 +91,20 @@ class SuiteNode(Node):
                 self.callback_error = exc
 
         future.add_done_callback(guarded)
+
+    def rate_timer(self, timer, rate_hz, callback):
+        """Replace ``timer`` (or None) by a wall-clock timer at ``rate_hz``; None at 0 Hz.
+
+        Wall clock (steady): a timer on sim time would wait on a /clock that a paused
+        or stuck loop no longer advances.
+        """
+        if timer is not None:
+            timer.cancel()
+            self.destroy_timer(timer)
+        if rate_hz <= 0.0:
+            return None
+        return self.create_timer(1.0 / rate_hz, callback,
+                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""

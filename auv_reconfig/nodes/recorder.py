@@ -30,7 +30,6 @@ from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_reconfig.core.files import YAML_LIMIT, FileRefused, read_bytes
@@ -197,8 +196,10 @@ class Recorder(SuiteNode):
             self._subs[name] = (None, type_name, key)
             return
         # No QoS-event handlers (rclpy adds two per subscription by default, which only
-        # log): the single-threaded executor rebuilds its wait set for every message, at a
-        # cost that grows with the entities in it. The QoS is matched to the publishers'.
+        # log; the QoS is matched to the publishers'): a subscription re-created while the
+        # events executor spins is then not the case of rclpy issue 1644 (destroying an
+        # entity *with* event callbacks), and a wait set would be two entries per topic
+        # smaller.
         sub = self.create_subscription(cls, name, lambda data, n=name: self._on_message(n, data),
                                        qos, raw=True, event_callbacks=NO_EVENTS)
         if current is not None:
@@ -319,7 +320,7 @@ class Recorder(SuiteNode):
 
 def main(args=None):
     """Entry point of ``ros2 run auv_reconfig recorder``."""
-    return run(Recorder, args, executor_factory=SingleThreadedExecutor, name=names.RECORDER,
+    return run(Recorder, args, name=names.RECORDER,
                startup_errors=(ValueError, BagError))
 
 

@@ -42,6 +42,7 @@ from pathlib import Path
 from auv_reconfig.app import suite
 from auv_reconfig.app.common import Parser, UsageError
 from auv_reconfig.app.cpu import LOOP_NODES, CpuMeter
+from auv_reconfig.core.files import write_atomic
 from auv_reconfig.ros import names
 
 NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER and not n.on_request)
@@ -712,7 +713,7 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
     if loop is not None and cpu is not None:
         start, end = loop.get('wall_window') or (None, None)
         loop['cpu_ms_per_step'] = cpu.per_step(start, end, loop.get('steps'))
-        _write_json(run_dir / 'loop_stats.json', loop)
+        write_atomic(run_dir / 'loop_stats.json', json.dumps(loop, indent=2))
     vehicle = mission.vehicle
     base = vehicle.baseline_configuration
     rows = []
@@ -743,13 +744,6 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
                'messages': counts}
     (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2))
     return summary
-
-
-def _write_json(path, data):
-    """``data`` to ``path`` as JSON, atomically (a crash leaves the old file whole)."""
-    tmp = path.with_suffix('.json.tmp')
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
 
 
 def _f(v, fmt):

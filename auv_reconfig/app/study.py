@@ -36,6 +36,7 @@ from pathlib import Path
 
 from auv_reconfig.app.cluster import WarmKernels, cores, dask_client, kernels_loaded
 from auv_reconfig.app.common import Parser, UsageError, bounded, run_command
+from auv_reconfig.core.files import write_atomic
 from auv_reconfig.core.study import (
     DESIGNS,
     best_points,
@@ -120,10 +121,6 @@ def run_point(problem):
 # -- files ---------------------------------------------------------------------------------
 
 
-def _write_atomic(path, text):
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def load_done(out, study):
@@ -223,7 +220,7 @@ def run_study(study, out, client=None, scheduler=None, workers=None, limit=None,
             # Before anything is written: an unreachable scheduler leaves no trace.
             client = stack.enter_context(dask_client(scheduler, workers))
         (out / POINTS).mkdir(parents=True, exist_ok=True)
-        _write_atomic(out / "study.json", json.dumps(_study_doc(study), indent=1))
+        write_atomic(out / "study.json", json.dumps(_study_doc(study), indent=1))
         write_table(study, out, done)
         if todo:
             first = todo[0]
@@ -265,7 +262,7 @@ def _compute(client, study, out, todo, done, failed, progress, log, bar):
                 log(f"point {p.point.id} {p.point.key} failed: {type(exc).__name__}: {why}")
                 continue
             doc = {"result": result, "run": run}
-            _write_atomic(out / POINTS / f"{p.point.id}.json",
+            write_atomic(out / POINTS / f"{p.point.id}.json",
                           json.dumps(doc, indent=1, sort_keys=True))
             done[p.point.id] = doc
             writer.writerow(_row(study, doc))
@@ -520,7 +517,7 @@ def write_summary(study, out, docs, meta):
     """``summary.md``, ``pareto.png`` and ``sensitivity.png`` from the points in ``docs``."""
     out = Path(out)
     results = [docs[p.id]["result"] for p in study.points() if p.id in docs]
-    _write_atomic(out / "summary.md", markdown(study, results, meta))
+    write_atomic(out / "summary.md", markdown(study, results, meta))
     if results:
         _plots(study, results, out)
 

@@ -9,6 +9,10 @@ block forever) no larger than the limit of its kind; the read itself stops one
 byte past the limit, so a file that grows, or lies about its size (``/proc``),
 cannot take the memory either. A refusal is a :class:`FileRefused`, a ``ValueError``
 whose message is one line naming the file, so the commands print it and exit 2.
+
+Every file the project writes for others to read (results, statistics, plans,
+counts) goes through :func:`write_atomic`: a reader, or a crash, sees the old file
+or the new one whole, never half of one, and a failed write leaves no ``.tmp``.
 """
 
 import os
@@ -117,3 +121,20 @@ def check_file(path, limit, what='file'):
     if st.st_size > limit:
         raise FileRefused(path, f'is {st.st_size:,} bytes, more than the '
                           f'{size_text(limit)} a {what} may have')
+
+
+def write_atomic(path, text):
+    """Write ``text`` to ``path`` through ``.<name>.tmp`` beside it, replaced at once.
+
+    The parent folder is created. An ``OSError`` (a full disk) removes the
+    temporary file and is raised again.
+    """
+    path = Path(path)
+    tmp = path.with_name(f'.{path.name}.tmp')
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise

@@ -44,6 +44,7 @@ import numpy as np
 
 from .configuration import PropulsionConfig, check_configuration, config_to_dict, genome_size
 from .faults import ThrusterFault, ThrusterHealth
+from .files import write_atomic
 from .schema import ConfigError, Fields, load_yaml
 from .settings import BUDGET_LIMITS, OptimizerSettings
 
@@ -418,11 +419,7 @@ def write_plan(plan, path):
     """Write ``plan`` to ``path`` (YAML, atomically)."""
     import yaml
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(HEADER + yaml.safe_dump(plan_document(plan), sort_keys=False, width=100))
-    tmp.replace(path)
+    write_atomic(path, HEADER + yaml.safe_dump(plan_document(plan), sort_keys=False, width=100))
 
 
 def _read_entry(f, vehicle, name):

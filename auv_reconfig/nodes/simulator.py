@@ -42,7 +42,6 @@ only, its message grown point by point), and ``/tf`` where tf2_msgs is importabl
 import json
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -54,6 +53,7 @@ from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import parse_fault
+from auv_reconfig.core.files import write_atomic
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plant import Plant
 from auv_reconfig.core.policy import FINAL_STATES
@@ -496,11 +496,7 @@ class SimulatorNode(SuiteNode):
 
     def _write_stats(self):
         if self.stats_file:
-            path = Path(self.stats_file)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix('.tmp')
-            tmp.write_text(json.dumps(self.stats.summary(), indent=2))
-            tmp.replace(path)
+            write_atomic(self.stats_file, json.dumps(self.stats.summary(), indent=2))
 
     def report(self):
         """Final statistics line and file (once per mission end)."""

@@ -45,7 +45,6 @@ import json
 import math
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -61,6 +60,7 @@ from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import ThrusterHealth, check_schedule, parse_fault_spec
+from auv_reconfig.core.files import write_atomic
 from auv_reconfig.core.mission import load_mission
 from auv_reconfig.core.plan import default_plan_path, load_plan
 from auv_reconfig.core.policy import (
@@ -911,11 +911,7 @@ class SupervisorNode(SuiteNode):
                'reconfigurations': [e.to_dict() for e in self.policy.events],
                'faults': self._fault_log,
                'health': self._health.to_dict(self.names)}
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f'.{path.name}.tmp')
-        tmp.write_text(json.dumps(out, indent=2))
-        tmp.replace(path)
+        write_atomic(path, json.dumps(out, indent=2))
 
 
 def main(args=None):

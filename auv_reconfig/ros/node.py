@@ -23,7 +23,6 @@
 import json
 import time
 from collections import Counter
-from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
@@ -31,6 +30,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from auv_reconfig.core.files import write_atomic
 from auv_reconfig.ros.params import name_undeclared
 
 ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
@@ -117,13 +117,9 @@ class SuiteNode(Node):
         """Write ``published`` to the ``counts_file`` parameter's file (when set)."""
         path = self.get_parameter('counts_file').value
         if path:
-            tmp = Path(f'{path}.tmp')
             try:
-                Path(path).parent.mkdir(parents=True, exist_ok=True)
-                tmp.write_text(json.dumps(dict(self.published), indent=2, sort_keys=True))
-                tmp.replace(path)
+                write_atomic(path, json.dumps(dict(self.published), indent=2, sort_keys=True))
             except OSError as exc:  # a full disk: say so in one line, leave no .tmp
-                tmp.unlink(missing_ok=True)
                 self.get_logger().error(f'cannot write {path} ({exc.strerror or exc})')
 
     def close(self):

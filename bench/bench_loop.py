@@ -1,14 +1,14 @@
 """What the control loop costs: CPU ms per control step of every node process.
 
-Flies ``config/missions/tidal_turbine_short.yaml`` (three tasks, 3,000 control
-steps at 50 Hz) across the node processes with ``auv-reconfig mission
---no-optimizer`` (no search shares the CPU), ``--runs`` times in each of three
-ways, alternating so that all see the same machine: as fast as the loop closes
-(``--real-time-factor 0``) without and with the recorder, and at a real-time
-factor of 5 with it. The figures are the bring-up's own, written to every run's
-``loop_stats.json`` (``app.cpu``): each process's CPU time (user + system, from
-the OS) over the control loop's wall-clock window, start-up and shutdown left
-out, divided by the steps taken in it.
+Flies ``config/missions/tidal_turbine_short.yaml`` (three tasks, 4,208 control
+steps at 50 Hz with the settling between them) across the node processes with
+``auv-reconfig mission --no-optimizer`` (no search shares the CPU), ``--runs``
+times in each of three ways, alternating so that all see the same machine: as
+fast as the loop closes (``--real-time-factor 0``) without and with the
+recorder, and at a real-time factor of 5 with it. The figures are the
+bring-up's own, written to every run's ``loop_stats.json`` (``app.cpu``): each
+process's CPU time (user + system, from the OS) over the control loop's
+wall-clock window, start-up and shutdown left out, divided by the steps taken.
 
 Prints one row per run, the medians per way and node, and the line
 ``BENCH loop_cpu_ms_per_step=<total, recorder on, as fast as it closes>
@@ -26,9 +26,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from auv_reconfig.app.cpu import LOOP_NODES as NODES
+
 REPO = Path(__file__).resolve().parent.parent
 MISSION = REPO / 'config' / 'missions' / 'tidal_turbine_short.yaml'
-NODES = ('simulator', 'controller', 'allocator', 'supervisor', 'recorder')
 WAYS = (('rtf 0, no recorder', '0', False), ('rtf 0, recorder', '0', True),
         ('rtf 5, recorder', '5', True))
 

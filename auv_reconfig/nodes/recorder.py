@@ -198,8 +198,7 @@ class Recorder(SuiteNode):
         # No QoS-event handlers (rclpy adds two per subscription by default, which only
         # log; the QoS is matched to the publishers'): a subscription re-created while the
         # events executor spins is then not the case of rclpy issue 1644 (destroying an
-        # entity *with* event callbacks), and a wait set would be two entries per topic
-        # smaller.
+        # entity *with* event callbacks).
         sub = self.create_subscription(cls, name, lambda data, n=name: self._on_message(n, data),
                                        qos, raw=True, event_callbacks=NO_EVENTS)
         if current is not None:

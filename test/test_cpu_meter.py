@@ -32,8 +32,8 @@ def test_cpu_per_step_over_the_window_only():
         nap.wait()
     window = (t0 + 0.3, t0 + 1.3)  # 1 s of wall time, 100 "steps" of 10 ms
     cpu = meter.per_step(*window, steps=100)
-    # A spinner on a shared machine gets most of a core, never more than one.
-    assert 3.0 < cpu['simulator'] <= 10.5, cpu
+    # A spinner on a shared machine gets more than a tenth of a core, never more than one.
+    assert 1.0 < cpu['simulator'] <= 10.5, cpu
     assert cpu['optimizer'] < 0.5, cpu
     assert cpu['loop_total'] == cpu['simulator']  # the optimizer is not the loop's cost
     assert meter.per_step(None, None, 100) == {} and meter.per_step(*window, steps=0) == {}

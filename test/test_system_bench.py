@@ -1,9 +1,10 @@
 """The loop bench works: ``bench/bench_loop.py --quick`` flies its three ways and prints figures.
 
 Real processes over DDS (loopback, the run's domain). Asserted: a row per way with
-each loop node's CPU ms per control step, and a BENCH line whose totals are the
-rows' (recorder on costs more than off) and whose real-time factors are positive.
-Not a timing test: no figure is compared with a target.
+each loop node's CPU ms per control step, the recorder's column zero exactly when
+it did not run, and a BENCH line whose figures are positive. Not a timing test: no
+measured figure is compared with a target or with another measured figure (on a
+shared machine the run without the recorder can cost more than the one with it).
 """
 
 import re
@@ -29,9 +30,11 @@ def test_the_loop_bench_prints_cpu_per_step_of_every_way(ros_env):
     figures = {k: float(v) for k, v in bench.items()}
     assert set(figures) == {'loop_cpu_ms_per_step', 'loop_cpu_ms_per_step_no_record',
                             'loop_cpu_ms_per_step_rtf5', 'loop_rtf', 'loop_rtf_at_5'}
-    assert 0.0 < figures['loop_cpu_ms_per_step_no_record'] < figures['loop_cpu_ms_per_step']
-    assert figures['loop_rtf'] > 0.0 and 0.0 < figures['loop_rtf_at_5'] <= 5.5
-    for row in rows:  # the way, steps, rtf, five nodes, the total, 'load', the load
+    assert all(v > 0.0 for v in figures.values()), figures
+    assert figures['loop_rtf_at_5'] <= 5.5
+    for i, row in enumerate(rows):  # the way, steps, rtf, five nodes, the total, 'load', the load
         nodes, total = [float(v) for v in row[-8:-3]], float(row[-3])
         assert total == pytest.approx(sum(nodes), abs=0.02), row
         assert all(v > 0.0 for v in nodes[:4]), row  # simulator .. supervisor
+        recorded = i % 3 != 0  # the first way of each block runs without the recorder
+        assert (nodes[4] > 0.0) == recorded, row

@@ -170,8 +170,8 @@ def test_the_kernels_stop_inside_a_batch_and_the_rest_is_unchanged(problem, kern
     The lanes it stopped say so (``stopped``); every lane it did not stop has exactly
     the figures of a run without the flag (lanes are independent of their neighbours).
     """
+    from auv_reconfig.core.ga import SearchSpace, latin_hypercube
     from auv_reconfig.core.kernels import STATUS_STOPPED, STOP_EVERY, no_stop
-    from auv_reconfig.core.optimizer import _Space, latin_hypercube
     from auv_reconfig.core.rollout import Rollout
 
     vehicle, _ = problem
@@ -179,7 +179,7 @@ def test_the_kernels_stop_inside_a_batch_and_the_rest_is_unchanged(problem, kern
     # a tenth of the way through.
     mission = load_mission(REPO / "config/missions/tidal_turbine.yaml")
     task = dataclasses.replace(mission.task("survey"), dt=0.02)
-    space = _Space(vehicle.search, vehicle.baseline_configuration.to_vector(),
+    space = SearchSpace(vehicle.search, vehicle.baseline_configuration.to_vector(),
                    vehicle.thrusters.n, None)
     x = space.full(latin_hypercube(space, 1024 if kernel == "vector" else 256,
                                    np.random.default_rng(5)))

@@ -68,8 +68,8 @@ PLAN_CACHE = Path(tempfile.gettempdir()) / 'auv_reconfig_test_plans'
 
 def _code_hash():
     h = hashlib.sha256()
-    for name in ('plan.py', 'optimizer.py', 'designs.py', 'vkernels.py', 'kernels.py'):
-        h.update((REPO / 'auv_reconfig' / 'core' / name).read_bytes())
+    for path in sorted((REPO / 'auv_reconfig' / 'core').glob('*.py')):  # what a plan is made by
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

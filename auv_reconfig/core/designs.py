@@ -31,29 +31,26 @@ import dataclasses
 import itertools
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pymoo.core.evaluator import Evaluator
 from pymoo.core.population import Population
 from pymoo.problems.static import StaticProblem
 
-from . import kernels
+from . import ga, kernels
 from .configuration import GENOME_EXTRA, PropulsionConfig, SearchBounds
-from .optimizer import (
-    OptimizationResult,
-    Scorer,
-    _algorithm,
-    _elite,
-    _problem,
-    _Space,
-    _worst_corners,
-    lane_objectives,
-    latin_hypercube,
-    optimize,
-    validating,
-)
+from .faults import ThrusterHealth
+from .objective import Fitness, lane_objectives
+from .optimizer import OptimizationResult, optimize
+from .scoring import Scorer, validating, worst_corners
+from .settings import OptimizerSettings
+from .tasks import Task
 from .uncertainty import Ensemble, Perturbation, SensorNoise, corners, draw
+from .vehicle import Vehicle
 
 TEST_SEED = 424242  # the held-out draws' seed: no search uses it
 SELECT_SEED = 515151  # the plants restarts are compared on (with the corners)
@@ -69,7 +66,7 @@ SWEEP_NOISE_SEEDS = 4
 SLEW_TOLERANCE = 0.0035
 
 
-def held(vehicle, config, genes="angles"):
+def held(vehicle: Vehicle, config: PropulsionConfig, genes: str = "angles") -> Vehicle:
     """``vehicle`` whose search bounds hold ``config``'s ``genes``.
 
     ``genes``: "angles" (every thruster's) or "tracking_point" (r_p: a
@@ -89,7 +86,8 @@ def held(vehicle, config, genes="angles"):
     return dataclasses.replace(vehicle, search=SearchBounds(lower=lower, upper=upper))
 
 
-def gains_only(vehicle, task, config, settings, **kwargs):
+def gains_only(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+               settings: OptimizerSettings, **kwargs: Any) -> OptimizationResult:
     """Optimise ``config``'s gains and tracking point for ``task``, its angles held."""
     return optimize(held(vehicle, config), task, config, settings, **kwargs)
 
@@ -114,7 +112,10 @@ class _MissionScorer:
         return total
 
 
-def optimize_static(vehicle, tasks, current, settings, progress=None):
+def optimize_static(vehicle: Vehicle, tasks: Sequence[Task], current: PropulsionConfig,
+                    settings: OptimizerSettings,
+                    progress: Callable[[int, int, int, Fitness | None], object] | None = None
+                    ) -> OptimizationResult:
     """One configuration for all ``tasks``: the GA on the sum of their objectives.
 
     The same operators, ensemble and validation as ``optimizer.optimize`` (no
@@ -125,13 +126,13 @@ def optimize_static(vehicle, tasks, current, settings, progress=None):
     t0 = time.perf_counter()
     n = vehicle.thrusters.n
     scorer = _MissionScorer(vehicle, tasks, settings)
-    space = _Space(vehicle.search, current.to_vector(), n)
+    space = ga.SearchSpace(vehicle.search, current.to_vector(), n)
     dim = int(space.free.sum())
     rng = np.random.default_rng(settings.seed)
     z0 = np.vstack([space.reduce(space.template[None]),
-                    latin_hypercube(space, settings.population - 1, rng)])
-    problem = _problem(dim, space)
-    algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+                    ga.latin_hypercube(space, settings.population - 1, rng)])
+    problem = ga.problem(dim, space)
+    algorithm = ga.algorithm(settings, problem, z0, settings.seed, settings.generations)
     archive_z, archive_f, history = [], [], []
     for generation in range(settings.generations):
         pop = algorithm.ask()
@@ -146,7 +147,7 @@ def optimize_static(vehicle, tasks, current, settings, progress=None):
             progress(generation + 1, settings.generations, 0, None)
     all_z, all_f = np.vstack(archive_z), np.concatenate(archive_f)
     k = settings.elite if validating(settings, vehicle) else 1
-    rows = np.vstack([space.template[None], space.full(_elite(all_z, all_f, k))])
+    rows = np.vstack([space.template[None], space.full(ga.elite(all_z, all_f, k))])
     score = scorer.wide(rows, vehicle) if validating(settings, vehicle) else \
         scorer.objectives(rows)
     best_x = rows[int(np.argmin(score))]
@@ -163,17 +164,17 @@ def optimize_static(vehicle, tasks, current, settings, progress=None):
 class JointResult:
     """What ``optimize_joint`` found: one configuration per task, all with the same angles."""
 
-    configs: tuple  # PropulsionConfig per task, in the tasks' order
-    history: list = field(default_factory=list)  # best summed J after each generation
+    configs: tuple[PropulsionConfig, ...]  # per task, in the tasks' order
+    history: list[float] = field(default_factory=list)  # best summed J after each generation
     evaluations: int = 0  # candidate-task rollouts (each on the task's K plants)
     generations_done: int = 0
     wall_time: float = 0.0  # s
 
 
-class _JointSpace:
+class _JointSpace(ga.SearchSpace):
     """Genes of a joint design: 2N shared angles, then the 21 other genes of every task.
 
-    ``full(z)`` gives the per-task genome rows: a list over tasks of (P, 2N + 21).
+    ``full(z)`` gives joint genomes; ``per_task`` their per-task genome rows.
     """
 
     def __init__(self, bounds, template, n, tasks):
@@ -189,14 +190,6 @@ class _JointSpace:
         a = 2 * self.n
         return np.r_[rows[0][:a], np.concatenate([r[a:] for r in rows])]
 
-    def full_joint(self, z):
-        x = np.repeat(self.template[None], z.shape[0], axis=0)
-        x[:, self.free] = z
-        return x
-
-    def reduce(self, x):
-        return np.clip(np.atleast_2d(x), self.lower, self.upper)[:, self.free]
-
     def per_task(self, x):
         """Per-task genome rows of joint genomes ``x`` (P, D): list of (P, 2N + 21)."""
         a = 2 * self.n
@@ -207,7 +200,10 @@ class _JointSpace:
 JOINT_SPREAD = 0.1  # σ of the joint search's first population around its starts, × each range
 
 
-def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT_SPREAD):
+def optimize_joint(vehicle: Vehicle, tasks: Sequence[Task],
+                   starts: Sequence[Sequence[PropulsionConfig]], settings: OptimizerSettings,
+                   progress: Callable[[int, int, int, Fitness | None], object] | None = None,
+                   spread: float | None = JOINT_SPREAD) -> JointResult:
     """One angle set for the mission and per-task gains, optimised together.
 
     Formulation: a joint genome, the 2N thruster angles shared by every task and
@@ -253,14 +249,14 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT
     if rest <= 0:
         z0 = seeds
     elif spread is None:
-        z0 = np.vstack([seeds, latin_hypercube(space, rest, rng)])
+        z0 = np.vstack([seeds, ga.latin_hypercube(space, rest, rng)])
     else:
         lo, hi = space.lower[space.free], space.upper[space.free]
         around = seeds[np.arange(rest) % len(seeds)]
         z0 = np.vstack([seeds, np.clip(around + rng.normal(0.0, spread, around.shape)
                                        * (hi - lo), lo, hi)])
-    problem = _problem(int(space.free.sum()), space)
-    algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+    problem = ga.problem(int(space.free.sum()), space)
+    algorithm = ga.algorithm(settings, problem, z0, settings.seed, settings.generations)
 
     def total(x, ensembles=None):
         parts = space.per_task(x)
@@ -280,18 +276,18 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT
     best_z, best_f = None, np.inf
     for generation in range(settings.generations):
         if generation == augment_at and best_z is not None:
-            for sc, p in zip(scorers, space.per_task(space.full_joint(best_z[None])),
+            for sc, p in zip(scorers, space.per_task(space.full(best_z[None])),
                              strict=True):
-                worst = _worst_corners(sc, p, vehicle, settings.adversarial)
+                worst = worst_corners(sc, p, vehicle, settings.adversarial)
                 sc.ensemble = Ensemble.of((*sc.ensemble.members, *worst), sc.ensemble.noise)
-            algorithm = _algorithm(settings, problem, algorithm.pop.get("X"), settings.seed + 1,
+            algorithm = ga.algorithm(settings, problem, algorithm.pop.get("X"), settings.seed + 1,
                                    settings.generations - generation)
-            earlier = list(_elite(np.vstack(archive_z), np.concatenate(archive_f),
+            earlier = list(ga.elite(np.vstack(archive_z), np.concatenate(archive_f),
                                   settings.elite))
             archive_z, archive_f, best_z, best_f = [], [], None, np.inf
         pop = algorithm.ask()
         z = pop.get("X")
-        f = total(space.full_joint(z))
+        f = total(space.full(z))
         Evaluator().eval(StaticProblem(problem, F=f[:, None]), pop)
         algorithm.tell(infills=pop)
         archive_z.append(z)
@@ -304,10 +300,10 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT
             progress(generation + 1, settings.generations, 0, None)
     all_z, all_f = np.vstack(archive_z), np.concatenate(archive_f)
     k = settings.elite if wide else 1
-    rows = [space.full_joint(seeds), space.full_joint(_elite(all_z, all_f, k))]
+    picked = [space.full(seeds), space.full(ga.elite(all_z, all_f, k))]
     if earlier:
-        rows.append(space.full_joint(np.array(earlier)))
-    rows = np.vstack(rows)
+        picked.append(space.full(np.array(earlier)))
+    rows = np.vstack(picked)
     if wide:
         cs = corners(vehicle.uncertainty, n)
         score = total(rows, [Ensemble.of((*s.ensemble.members, *cs), s.ensemble.noise)
@@ -323,14 +319,14 @@ def optimize_joint(vehicle, tasks, starts, settings, progress=None, spread=JOINT
                        wall_time=time.perf_counter() - t0)
 
 
-def test_set(vehicle, draws=32, seed=TEST_SEED):
+def test_set(vehicle: Vehicle, draws: int = 32, seed: int = TEST_SEED) -> Ensemble:
     """Unseen plants: every corner of the block and ``draws`` uniform draws with noise."""
     random = Ensemble.draw(vehicle, draws, seed=seed, sampling="uniform")
     return Ensemble.of((*corners(vehicle.uncertainty, vehicle.thrusters.n), *random.members),
                        vehicle.uncertainty.sensor_noise)
 
 
-def selection_plants(vehicle, settings):
+def selection_plants(vehicle: Vehicle, settings: OptimizerSettings) -> Ensemble:
     """The plants a search's restarts are compared on: K draws plus every corner.
 
     Drawn from ``SELECT_SEED``, which no search uses, and never the test set.
@@ -340,7 +336,7 @@ def selection_plants(vehicle, settings):
                        vehicle.uncertainty.sensor_noise)
 
 
-def stress_set(vehicle, draws=192, seed=STRESS_SEED):
+def stress_set(vehicle: Vehicle, draws: int = 192, seed: int = STRESS_SEED) -> Ensemble | None:
     """Plants beyond the design block: ``draws`` uniform draws inside the vehicle's ``stress:``.
 
     Every factor uniform in its range independently per DOF and thruster, each
@@ -377,13 +373,13 @@ class Sweep:
 
     exact: Ensemble
     servo: Ensemble
-    noisy: dict
-    index: dict
-    values: dict
-    levels: tuple
+    noisy: dict[float, Ensemble]  # noise level -> its ensemble
+    index: dict[tuple[str, float], tuple[str | float, list[int]]]
+    values: dict[tuple[str, float], str]
+    levels: tuple[float, ...]
 
 
-def sweep(vehicle, levels=SWEEP_LEVELS):
+def sweep(vehicle: Vehicle, levels: Sequence[float] = SWEEP_LEVELS) -> Sweep | None:
     """One axis at a time (``SWEEP_AXES``), at ``levels`` × the stress block's extent on it.
 
     A parameter group at level λ: every DOF (or thruster) at 1 ± λ h (two plants);
@@ -397,7 +393,11 @@ def sweep(vehicle, levels=SWEEP_LEVELS):
         return None
     n = vehicle.thrusters.n
     b = stress.block
-    exact, servo, index, values, noisy = [], [], {}, {}, {}
+    exact: list[Perturbation] = []
+    servo: list[Perturbation] = []
+    index: dict[tuple[str, float], tuple[str | float, list[int]]] = {}
+    values: dict[tuple[str, float], str] = {}
+    noisy: dict[float, Ensemble] = {}
 
     def add(key, plants):
         name, where = ("servo", servo) if key[0] == "servo_rate" else ("exact", exact)
@@ -451,7 +451,8 @@ def _rollout_figures(s, x, ensemble, angles0, health=None):
     return r.rms, r.rms_bow, energy, total, lost
 
 
-def slew_time(vehicle, angles0, angles, dt, rate=1.0, tolerance=SLEW_TOLERANCE):
+def slew_time(vehicle: Vehicle, angles0: ArrayLike, angles: ArrayLike, dt: float,
+              rate: float = 1.0, tolerance: float = SLEW_TOLERANCE) -> float:
     """Time (s) the servos take to bring every angle within ``tolerance`` rad of ``angles``.
 
     From ``angles0`` (2N,) rad, the servo law of the rollout (``kernels.servo_step``)
@@ -469,8 +470,10 @@ def slew_time(vehicle, angles0, angles, dt, rate=1.0, tolerance=SLEW_TOLERANCE):
     return steps * dt
 
 
-def score_design(vehicle, task, config, settings, tests, stress=None, angles0=None,
-                 health=None):
+def score_design(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+                 settings: OptimizerSettings, tests: Ensemble, stress: Ensemble | None = None,
+                 angles0: ArrayLike | None = None, health: ThrusterHealth | None = None
+                 ) -> dict[str, Any]:
     """A design's figures on ``task``: nominal, over the plants of ``tests`` and of ``stress``.
 
     Returns a JSON-ready dict: nominal RMS (tracking point and bow), energy and
@@ -491,13 +494,15 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     x = config.to_vector()[None]
     nom = s.fitness(x)[0]
     rms, bow, energy, total, lost = _rollout_figures(s, x, tests, None, health)
-    row = {"nominal_rms": nom.rms, "nominal_rms_bow": nom.rms_bow,
-           "nominal_energy": nom.energy, "objective": nom.objective, "nominal_lost": nom.lost,
-           "test_mean_rms": float(rms.mean()), "test_worst_rms": float(rms.max()),
-           "test_worst_rms_bow": float(bow.max()),
-           "test_mean_energy": float(energy.mean()),
-           "test_mean_objective": float(np.mean(total)), "test_plants": int(rms.size),
-           "lost": int(lost.sum()), "lost_control": bool(lost.any())}
+    row: dict[str, Any] = {"nominal_rms": nom.rms, "nominal_rms_bow": nom.rms_bow,
+                           "nominal_energy": nom.energy, "objective": nom.objective,
+                           "nominal_lost": nom.lost,
+                           "test_mean_rms": float(rms.mean()), "test_worst_rms": float(rms.max()),
+                           "test_worst_rms_bow": float(bow.max()),
+                           "test_mean_energy": float(energy.mean()),
+                           "test_mean_objective": float(np.mean(total)),
+                           "test_plants": int(rms.size),
+                           "lost": int(lost.sum()), "lost_control": bool(lost.any())}
     if stress is None:
         return row
     rms, bow, energy, total, lost = _rollout_figures(s, x, stress, None, health)
@@ -511,6 +516,7 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     own = x[0, :2 * vehicle.thrusters.n]
     row["slews"] = angles0 is not None and bool(np.any(np.asarray(angles0) != own))
     if row["slews"]:
+        assert angles0 is not None  # "slews" says it is
         rms, _, _, _, lost = _rollout_figures(s, x, stress, angles0, health)
         slowest = vehicle.stress.servo_rate[0] if vehicle.stress is not None else 1.0
         row.update(nowait_mean_rms=float(rms.mean()),
@@ -522,13 +528,17 @@ def score_design(vehicle, task, config, settings, tests, stress=None, angles0=No
     return row
 
 
-def plant_objectives(vehicle, task, config, settings, ensemble, angles0=None):
+def plant_objectives(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+                     settings: OptimizerSettings, ensemble: Ensemble,
+                     angles0: ArrayLike | None = None) -> np.ndarray:
     """The objective J of ``config`` on each plant of ``ensemble`` (K,), as a search scores it."""
     s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
     return _rollout_figures(s, config.to_vector()[None], ensemble, angles0)[3]
 
 
-def score_sweep(vehicle, task, config, settings, plan, angles0=None):
+def score_sweep(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+                settings: OptimizerSettings, plan: Sweep, angles0: ArrayLike | None = None
+                ) -> dict[str, dict[str, dict[str, int | float]]]:
     """A design's figures on every (axis, level) of a ``sweep`` plan on ``task``.
 
     Returns ``{axis: {level: {"lost": plants lost, "plants": count, "worst_rms": m}}}``
@@ -539,12 +549,13 @@ def score_sweep(vehicle, task, config, settings, plan, angles0=None):
     """
     s = Scorer(vehicle, task, dataclasses.replace(settings, ensemble=1))
     x = config.to_vector()[None]
-    runs = {"exact": _rollout_figures(s, x, plan.exact, None)}
+    runs: dict[str | float, tuple[np.ndarray, ...]] = {
+        "exact": _rollout_figures(s, x, plan.exact, None)}
     if plan.servo.size:
         runs["servo"] = _rollout_figures(s, x, plan.servo, angles0)
     for lam, ens in plan.noisy.items():
         runs[lam] = _rollout_figures(s, x, ens, None)
-    out = {}
+    out: dict[str, dict[str, dict[str, int | float]]] = {}
     for (axis, lam), (key, members) in plan.index.items():
         rms, _, _, _, lost = runs[key]
         out.setdefault(axis, {})[f"{lam:g}"] = {
@@ -553,7 +564,7 @@ def score_sweep(vehicle, task, config, settings, plan, angles0=None):
     return out
 
 
-def config_summary(config):
+def config_summary(config: PropulsionConfig) -> dict[str, list[float]]:
     """Angles (deg), gains and tracking point of a configuration, rounded, for a report."""
     return {"azimuth_deg": np.round(np.degrees(config.azimuth), 1).tolist(),
             "elevation_deg": np.round(np.degrees(config.elevation), 1).tolist(),

@@ -10,18 +10,9 @@ Scoring (lower is better). Every candidate is simulated over the whole task by
 the batched rollout on each of the K truth plants of an ensemble
 (``uncertainty.Ensemble``: the same K plants for every candidate of a request,
 drawn from its seed; K = 1 is the nominal model alone), starting on the
-reference, and every lane gets two normalised objectives
-
-    f_track  = rms / RMS_SCALE + penalty           RMS_SCALE  = 0.1 m
-    f_energy = energy / (T · POWER_SCALE) + penalty   POWER_SCALE = 100 W
-
-i.e. tracking in units of a 10 cm inspection tolerance and energy as a mean
-power in units of 100 W (about a quarter of the RSM's full-thrust draw). The
-penalty is SATURATION_WEIGHT × (fraction of saturated steps) and, for a lane
-that diverged or produced NaN, DIVERGENCE_PENALTY × (1 + fraction of the task
-not completed), so no candidate ever crashes a run. A lane's objective is
-J_k = w_track f_track + w_energy f_energy; a candidate's is the ensemble
-aggregate (``settings.OptimizerSettings``: mean + β·worst, or CVaR).
+reference; its objective J is the ensemble aggregate of the lanes' objectives
+(``objective``: tracking and energy, normalised, with penalties), scored in
+chunks by ``scoring.Scorer``.
 
 Algorithms: a real-coded GA (pymoo: tournament selection, SBX crossover,
 polynomial mutation, elitist survival) on J, or NSGA-II on the aggregated
@@ -38,87 +29,36 @@ when it runs to its generations: one seed gives one result whatever the number
 of threads, since every lane is independent.
 """
 
-import hashlib
-import json
-import math
 import threading
 import time
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
-from pymoo.algorithms.moo.nsga2 import NSGA2
-from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.core.duplicate import DuplicateElimination
+from numpy.typing import ArrayLike
 from pymoo.core.evaluator import Evaluator
-from pymoo.core.population import Population
-from pymoo.core.problem import Problem
-from pymoo.operators.crossover.sbx import SBX
-from pymoo.operators.mutation.pm import PM
 from pymoo.problems.static import StaticProblem
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
-from scipy.stats import qmc
 
+from . import ga
+from .cache import ResultCache
 from .configuration import PropulsionConfig
-from .packs import problem_arrays
-from .rollout import Rollout
-from .settings import ALGORITHMS, LOST_RMS, OptimizerSettings  # noqa: F401 - re-exported
+from .faults import ThrusterHealth
+from .objective import RMS_SCALE, TRUNCATE_FACTOR, EnsembleFitness, Fitness, lane_objectives
+from .scoring import Alarm, Scorer, evaluate, evaluate_ensemble, validating, worst_corners
+from .settings import ALGORITHMS, LOST_RMS, OptimizerSettings
+from .tasks import Task
 from .uncertainty import Ensemble, corners
+from .vehicle import Vehicle
 
-RMS_SCALE = 0.1  # m
-POWER_SCALE = 100.0  # W
-SATURATION_WEIGHT = 2.0
-DIVERGENCE_PENALTY = 1.0e3
-# A candidate whose RMS error already exceeds this many times the best one's (or the
-# RMS scale) is stopped early: it cannot be chosen, and it costs most when it is bad.
-TRUNCATE_FACTOR = 10.0
-# Lost control (a lane): diverged, or worse than the inspection tolerance, or saturated
-# most of the time, or rolled / pitched beyond what an inspection AUV may.
-LOST_SATURATION = 0.5
-LOST_ATTITUDE = math.radians(30.0)
-# Lane-steps per evaluation chunk: about 0.1 s of rollout on two cores.
-CHUNK_LANE_STEPS = 400_000
+# The names a user of the optimiser reaches for, from their homes (objective, scoring,
+# cache, settings): ``from auv_reconfig.core.optimizer import optimize, evaluate, ...``.
+__all__ = ["ALGORITHMS", "LOST_RMS", "Alarm", "EnsembleFitness", "Fitness",
+           "OptimizationResult", "OptimizerSettings", "ResultCache", "Scorer", "evaluate",
+           "evaluate_ensemble", "lane_objectives", "optimize", "validating"]
+
 # Share of a deadline the search leaves to the elite's validation on the corners.
 VALIDATION_SHARE = 0.25
-# The answer's last rollouts (the configuration in use and the chosen one, on the nominal
-# model and on the search's plants) come after the search: the search leaves them
-# TAIL_SAFETY times what they cost at the pace the search's own batches ran at (s per
-# lane-step, which says how loaded the machine is), DEFAULT_PACE until one was measured.
-TAIL_SAFETY = 3.0
-DEFAULT_PACE = 2e-7  # s per lane-step: a quiet core
-
-
-@dataclass(frozen=True)
-class Fitness:
-    """Score of one configuration on one task (one plant, or an ensemble's aggregate)."""
-
-    ise: float  # m^2 s
-    rms: float  # m
-    energy: float  # J
-    saturation: float  # fraction of steps
-    objective: float  # weighted J
-    diverged: bool
-    f_track: float = 0.0
-    f_energy: float = 0.0
-    rms_origin: float = 0.0  # m, error of the body origin against the desired pose
-    rms_bow: float = 0.0  # m, ... of the bow point
-    lost: bool = False  # lost control (see LOST_*)
-
-
-@dataclass(frozen=True)
-class EnsembleFitness:
-    """Score of one configuration over the K truth plants of an ensemble."""
-
-    members: int
-    objective: float  # the aggregate J the search minimises
-    mean_rms: float  # m
-    worst_rms: float  # m
-    mean_energy: float  # J
-    worst_energy: float  # J
-    mean_rms_bow: float  # m
-    worst_rms_bow: float  # m
-    worst_saturation: float
-    lost: int  # members on which control was lost
 
 
 @dataclass
@@ -136,400 +76,20 @@ class OptimizationResult:
     evaluations: int
     wall_time: float  # s
     cached: bool = False
-    history: list = field(default_factory=list)
+    history: list[float] = field(default_factory=list)
     pareto: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (f_track, f_energy)
     pareto_rms_energy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     stopped_by: str = "generations"  # or "deadline", "cancel", "cache"
-    best_ensemble: EnsembleFitness = None
-    current_ensemble: EnsembleFitness = None
+    best_ensemble: EnsembleFitness | None = None
+    current_ensemble: EnsembleFitness | None = None
 
 
-def lane_objectives(r, steps, settings):
-    """(f_track, f_energy, J, lost) per lane of a BatchResult (module docstring)."""
-    energy = np.where(r.truncated, r.energy * steps / np.maximum(r.steps_done, 1), r.energy)
-    incomplete = 1.0 - r.steps_done / steps
-    bad = r.diverged | ~np.isfinite(r.ise) | ~np.isfinite(energy)
-    penalty = SATURATION_WEIGHT * r.saturation + np.where(
-        bad, DIVERGENCE_PENALTY * (1.0 + incomplete), 0.0)
-    with np.errstate(invalid="ignore"):
-        f_track = np.where(bad, 0.0, r.rms / RMS_SCALE) + penalty
-        f_energy = np.where(bad, 0.0, energy / (r.duration * POWER_SCALE)) + penalty
-    total = settings.w_track * f_track + settings.w_energy * f_energy
-    with np.errstate(invalid="ignore"):
-        lost = (bad | ~(r.rms <= LOST_RMS) | (r.saturation > LOST_SATURATION)
-                | (r.max_roll > LOST_ATTITUDE) | (r.max_pitch > LOST_ATTITUDE))
-    return f_track, f_energy, total, lost, energy
-
-
-def aggregate(values, settings):
-    """A candidate's aggregate of its members' values (P, K) -> (P,)."""
-    v = np.asarray(values, dtype=float)
-    if v.shape[1] == 1:
-        return v[:, 0]
-    if settings.aggregate == "cvar":
-        tail = max(1, math.ceil(settings.beta * v.shape[1]))
-        return np.sort(v, axis=1)[:, -tail:].mean(axis=1)
-    return v.mean(axis=1) + settings.beta * v.max(axis=1)
-
-
-class Scorer:
-    """Batched evaluation of genomes on one task over an ensemble, with the penalties above.
-
-    ``health`` is the thrusters' health as known (and assumed true) for this
-    search; ``x0`` (12,) an initial state for every candidate (None: each starts
-    with its tracking point on the reference).
-    """
-
-    def __init__(self, vehicle, task, settings, ensemble=None, health=None, x0=None,
-                 kernel="auto"):
-        self.vehicle = vehicle
-        self.task = task
-        self.settings = settings
-        self.ensemble = ensemble or Ensemble.draw(vehicle, settings.ensemble, settings.seed,
-                                                  settings.sampling)
-        self.nominal = Ensemble.nominal(vehicle.thrusters.n)
-        self.health = health
-        self.x0 = x0
-        self.rollout = Rollout(vehicle, task, kernel=kernel)
-        self.evaluations = 0
-        self.pace = None  # s of wall time per lane-step of the last large batch
-
-    @property
-    def chunk(self):
-        """Candidates per evaluation chunk."""
-        return max(1, CHUNK_LANE_STEPS // max(1, self.ensemble.size * self.rollout.steps))
-
-    def _run(self, x, ensemble, ise_limit=np.inf, stop=None):
-        t0 = time.perf_counter()
-        r = self.rollout.run(x, x0=self.x0, ise_limit=ise_limit, ensemble=ensemble,
-                             health=self.health, stop=stop)
-        if len(r.stopped) >= 16:  # a stopped lane's steps were paid for too
-            self.pace = (time.perf_counter() - t0) / max(1.0, float(r.steps_done.sum()))
-        return r
-
-    def tail(self, rows=1):
-        """Wall s to leave for the answer's last rollouts of ``rows`` rows (see TAIL_SAFETY)."""
-        pace = DEFAULT_PACE if self.pace is None else self.pace
-        return TAIL_SAFETY * pace * rows * (self.ensemble.size + 1) * self.rollout.steps
-
-    def objectives(self, x, ise_limit=np.inf, alarm=None):
-        """(f_track, f_energy, J, result, done) for genome rows ``x`` over the ensemble.
-
-        Arrays are per candidate (the ensemble aggregate) of the rows ``done``
-        (indices into ``x``, in order) that were evaluated whole: all of them,
-        unless ``alarm`` (an :class:`Alarm`) rang — between chunks or inside one,
-        where the candidates with a lane it stopped do not count. ``result`` is
-        the lanes' BatchResult of those rows. Candidates stopped at ``ise_limit``
-        are scored with the ISE they had gathered over the whole task's duration
-        (a lower bound of their RMS, so they are never flattered) and their energy
-        extrapolated.
-        """
-        x = np.atleast_2d(x)
-        stop = None if alarm is None else alarm.flag
-        parts, done = [], []
-        at = 0
-        while at < x.shape[0] and not (alarm is not None and alarm.rang):
-            chunk = x[at:at + self.chunk]
-            r = self._run(chunk, self.ensemble, ise_limit, stop)
-            whole = np.flatnonzero(~r.grid(r.stopped).any(axis=1))
-            if len(whole) < chunk.shape[0]:
-                r = _take(r, whole)
-            parts.append(r)
-            done.append(at + whole)
-            at += chunk.shape[0]
-        done = np.concatenate(done) if done else np.zeros(0, dtype=int)
-        self.evaluations += len(done)
-        if not len(done):
-            empty = np.zeros(0)
-            return empty, empty, empty, None, done
-        r = _concat(parts)
-        f_track, f_energy, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
-        s = self.settings
-        agg = [aggregate(r.grid(v), s) for v in (f_track, f_energy, total)]
-        return agg[0], agg[1], agg[2], r, done
-
-    def fitness(self, x, ensemble=None):
-        """Fitness of every genome row of ``x``: on the nominal plant by default."""
-        x = np.atleast_2d(x)
-        ens = ensemble or self.nominal
-        r = self._run(x, ens)
-        self.evaluations += x.shape[0]
-        f_track, f_energy, total, lost, energy = lane_objectives(r, self.rollout.steps,
-                                                                 self.settings)
-        g = r.grid
-        s = self.settings
-        agg = {k: aggregate(g(v), s) for k, v in (("f_track", f_track), ("f_energy", f_energy),
-                                                  ("total", total))}
-        return [Fitness(ise=float(g(r.ise)[i].mean()), rms=float(g(r.rms)[i].mean()),
-                        energy=float(g(energy)[i].mean()),
-                        saturation=float(g(r.saturation)[i].mean()),
-                        objective=float(agg["total"][i]),
-                        diverged=bool(np.any(g(r.diverged | ~np.isfinite(r.ise))[i])),
-                        f_track=float(agg["f_track"][i]), f_energy=float(agg["f_energy"][i]),
-                        rms_origin=float(g(r.rms_origin)[i].mean()),
-                        rms_bow=float(g(r.rms_bow)[i].mean()), lost=bool(np.any(g(lost)[i])))
-                for i in range(x.shape[0])]
-
-    def judge(self, x, ensemble, alarm=None, first=1):
-        """Objective J of genome rows ``x`` over ``ensemble``, in chunks, first rows first.
-
-        Returns (J (len(x),), done): rows past ``done`` were not judged (J inf)
-        because ``alarm`` rang (between chunks, or inside one: a row with a lane
-        it stopped is not judged, nor any after it). The first chunk holds at
-        least ``first`` rows, so that they are judged together or not at all.
-        """
-        x = np.atleast_2d(x)
-        out = np.full(x.shape[0], np.inf)
-        step = max(1, CHUNK_LANE_STEPS // max(1, ensemble.size * self.rollout.steps))
-        done = 0
-        stop = None if alarm is None else alarm.flag
-        while done < x.shape[0]:
-            if alarm is not None and alarm.rang:
-                break
-            chunk = x[done:done + (step if done else max(step, first))]
-            r = self._run(chunk, ensemble, stop=stop)
-            _, _, total, _, _ = lane_objectives(r, self.rollout.steps, self.settings)
-            score = aggregate(r.grid(total), self.settings)
-            stopped = np.flatnonzero(r.grid(r.stopped).any(axis=1))
-            whole = stopped[0] if len(stopped) else chunk.shape[0]
-            out[done:done + whole] = score[:whole]
-            done += whole
-            if whole < chunk.shape[0]:
-                break
-        self.evaluations += done
-        return out, done
-
-    def ensemble_fitness(self, x, ensemble=None):
-        """EnsembleFitness of each genome row of ``x`` (default ensemble: the search's)."""
-        x = np.atleast_2d(x)
-        ens = ensemble or self.ensemble
-        r = self._run(x, ens)
-        self.evaluations += x.shape[0]
-        _, _, total, lost, energy = lane_objectives(r, self.rollout.steps, self.settings)
-        g = r.grid
-        j = aggregate(g(total), self.settings)
-        return [EnsembleFitness(
-            members=ens.size, objective=float(j[i]), mean_rms=float(g(r.rms)[i].mean()),
-            worst_rms=float(g(r.rms)[i].max()), mean_energy=float(g(energy)[i].mean()),
-            worst_energy=float(g(energy)[i].max()), mean_rms_bow=float(g(r.rms_bow)[i].mean()),
-            worst_rms_bow=float(g(r.rms_bow)[i].max()),
-            worst_saturation=float(g(r.saturation)[i].max()), lost=int(g(lost)[i].sum()))
-            for i in range(x.shape[0])]
-
-
-_LANE_FIELDS = ("ise", "rms", "energy", "saturation", "diverged", "truncated", "steps_done",
-                "final", "rms_origin", "rms_bow", "max_roll", "max_pitch", "max_error",
-                "stopped")
-
-
-def _concat(parts):
-    """One BatchResult of several (lanes one after the other)."""
-    if len(parts) == 1:
-        return parts[0]
-    first = parts[0]
-    fields = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _LANE_FIELDS}
-    return type(first)(duration=first.duration, members=first.members, **fields)
-
-
-def _take(r, rows):
-    """The BatchResult of candidates ``rows`` of ``r`` (every member's lane of each)."""
-    lanes = (np.asarray(rows)[:, None] * r.members + np.arange(r.members)).ravel()
-    fields = {name: getattr(r, name)[lanes] for name in _LANE_FIELDS}
-    return type(r)(duration=r.duration, members=r.members, **fields)
-
-
-class Alarm:
-    """The stop flag of a search's rollouts: set at ``deadline`` or once ``cancel`` is set.
-
-    A thread watches the clock (``time.perf_counter``) and the cancel event while the
-    kernels run (they release the GIL) and sets ``flag[0]``; the kernels look at it
-    every ``kernels.STOP_EVERY`` steps. ``reserve()`` (s), when given, is asked at every
-    look and moves the deadline earlier by what it says (the time the work after the
-    alarm needs). Use as a context manager; ``deadline`` None and ``cancel`` None give a
-    flag that is never set and no thread.
-    """
-
-    POLL = 0.01  # s between looks at the clock and the cancel event
-
-    def __init__(self, deadline=None, cancel=None, reserve=None):
-        self.flag = np.zeros(1, dtype=np.int64)
-        self._deadline = deadline
-        self._reserve = reserve
-        self._cancel = cancel
-        self._done = threading.Event()
-        self._thread = None
-
-    def __enter__(self):
-        if self._deadline is not None or self._cancel is not None:
-            self._thread = threading.Thread(target=self._watch, name="search-alarm",
-                                            daemon=True)
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self._done.set()
-        if self._thread is not None:
-            self._thread.join()
-        return False
-
-    @property
-    def rang(self):
-        """True once the flag is set (the deadline passed or the search was cancelled)."""
-        return bool(self.flag[0])
-
-    def due(self):
-        """The deadline now (``time.perf_counter`` value, the reserve taken off), or None."""
-        if self._deadline is None:
-            return None
-        return self._deadline - (self._reserve() if self._reserve is not None else 0.0)
-
-    def _watch(self):
-        while not self._done.is_set():
-            due = self.due()
-            if (self._cancel is not None and self._cancel.is_set()) or (
-                    due is not None and time.perf_counter() >= due):
-                self.flag[0] = 1
-                return
-            wait = self.POLL if due is None else min(self.POLL,
-                                                     max(0.0, due - time.perf_counter()))
-            self._done.wait(wait)
-
-
-def evaluate(vehicle, task, configs, settings=None, ensemble=None, health=None):
-    """Fitness of each configuration on ``task`` (list): nominal plant unless ``ensemble``."""
-    settings = settings or OptimizerSettings()
-    x = np.array([c.to_vector() for c in configs])
-    return Scorer(vehicle, task, settings, health=health).fitness(x, ensemble)
-
-
-def evaluate_ensemble(vehicle, task, configs, ensemble, settings=None, health=None):
-    """EnsembleFitness of each configuration on ``task`` over ``ensemble`` (list)."""
-    settings = settings or OptimizerSettings()
-    x = np.array([c.to_vector() for c in configs])
-    return Scorer(vehicle, task, settings, ensemble, health=health).ensemble_fitness(x)
-
-
-class ResultCache:
-    """Optimisation results keyed by a hash of (vehicle, task, GA settings, seed, start).
-
-    In memory, and also as JSON files under ``directory`` when one is given, so a
-    mission flown again (or an offline design run) reuses earlier work.
-    """
-
-    def __init__(self, directory=None):
-        self.directory = Path(directory) if directory else None
-        self._entries = {}
-        self._lock = threading.Lock()
-        if self.directory:
-            self.directory.mkdir(parents=True, exist_ok=True)
-
-    @staticmethod
-    def problem_key(vehicle, task, health=None, x0=None):
-        """Hash of the vehicle parameters, its uncertainty, the task, health and start."""
-        h = hashlib.sha256()
-        for a in problem_arrays(vehicle):
-            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-        h.update(json.dumps(asdict(vehicle.uncertainty), sort_keys=True, default=float).encode())
-        t = asdict(task)
-        t.pop("source", None)
-        h.update(json.dumps(t, sort_keys=True, default=float).encode())
-        if health is not None and health.any_fault:
-            for a in (health.efficiency, health.stuck, health.azimuth, health.elevation):
-                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-        if x0 is not None:
-            h.update(np.ascontiguousarray(x0, dtype=float).tobytes())
-        return h.hexdigest()[:32]
-
-    @staticmethod
-    def run_key(problem_key, settings, start_genome):
-        """Hash of one run: problem, settings (seed included) and warm-start genome."""
-        h = hashlib.sha256(problem_key.encode())
-        s = asdict(settings)
-        s.pop("deadline", None)  # a deadline changes how far a run gets, not what it seeks
-        h.update(json.dumps(s, sort_keys=True).encode())
-        h.update(np.ascontiguousarray(start_genome, dtype=float).tobytes())
-        return h.hexdigest()[:32]
-
-    def get(self, run_key):
-        """The stored entry for ``run_key`` or None."""
-        with self._lock:
-            if run_key in self._entries:
-                return self._entries[run_key]
-        if self.directory:
-            path = self.directory / f"{run_key}.json"
-            try:
-                entry = json.loads(path.read_text())
-            except (OSError, ValueError):
-                return None
-            with self._lock:
-                self._entries[run_key] = entry
-            return entry
-        return None
-
-    def put(self, run_key, problem_key, genome, fitness, generations, evaluations,
-            ensemble=None):
-        """Store a result."""
-        entry = {"problem": problem_key, "genome": list(map(float, genome)),
-                 "fitness": asdict(fitness), "generations": generations,
-                 "evaluations": evaluations,
-                 "ensemble": asdict(ensemble) if ensemble is not None else None}
-        with self._lock:
-            self._entries[run_key] = entry
-        if self.directory:
-            tmp = self.directory / f".{run_key}.tmp"
-            tmp.write_text(json.dumps(entry))
-            tmp.replace(self.directory / f"{run_key}.json")
-
-    def warm_starts(self, problem_key):
-        """Best genomes of earlier runs on the same problem."""
-        with self._lock:
-            entries = list(self._entries.values())
-        if self.directory:
-            for path in sorted(self.directory.glob("*.json")):
-                try:
-                    entries.append(json.loads(path.read_text()))
-                except (OSError, ValueError):
-                    continue
-        seen, out = set(), []
-        for e in entries:
-            if e.get("problem") == problem_key:
-                g = tuple(e["genome"])
-                if g not in seen:
-                    seen.add(g)
-                    out.append(np.array(g))
-        return out
-
-
-class _Space:
-    """Map between full genomes and the free (searched) genes."""
-
-    def __init__(self, bounds, start, n, health=None):
-        lower, upper = bounds.lower.copy(), bounds.upper.copy()
-        template = np.clip(start, lower, upper)
-        if health is not None:
-            # A stuck thruster's angles are what they are; a dead one's do not matter.
-            held = health.stuck | ~health.available
-            az, el = health.angles(template[:n], template[n:2 * n])
-            for offset, values in ((0, az), (n, el)):
-                idx = offset + np.flatnonzero(held)
-                template[idx] = values[held]
-                lower[idx] = upper[idx] = values[held]
-        self.free = upper > lower
-        self.lower = lower
-        self.upper = upper
-        self.template = template
-
-    def full(self, z):
-        x = np.repeat(self.template[None], z.shape[0], axis=0)
-        x[:, self.free] = z
-        return x
-
-    def reduce(self, x):
-        return np.clip(np.atleast_2d(x), self.lower, self.upper)[:, self.free]
-
-
-def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, cache=None,
-             health=None, x0=None, kernel="auto"):
+def optimize(vehicle: Vehicle, task: Task, current: PropulsionConfig,
+             settings: OptimizerSettings | None = None,
+             progress: Callable[[int, int, int, Fitness], object] | None = None,
+             cancel: threading.Event | None = None, cache: ResultCache | None = None,
+             health: ThrusterHealth | None = None, x0: ArrayLike | None = None,
+             kernel: str = "auto") -> OptimizationResult:
     """Search the best configuration for ``task`` starting from ``current``.
 
     Parameters
@@ -563,7 +123,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     if deadline is not None and validating(settings, vehicle):
         search_deadline = t0 + (1.0 - VALIDATION_SHARE) * settings.deadline
     health = health if health is not None and health.any_fault else None
-    space = _Space(vehicle.search, current.to_vector(), n, health)
+    space = ga.SearchSpace(vehicle.search, current.to_vector(), n, health)
     start = space.template.copy()
     scorer = Scorer(vehicle, task, settings, health=health, x0=x0, kernel=kernel)
     problem_key = run_key = None
@@ -587,13 +147,14 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         start[None])
     search_members = scorer.ensemble
     dim = int(space.free.sum())
-    seeds = [start] + (cache.warm_starts(problem_key) if cache is not None else [])
+    seeds = [start] + (cache.warm_starts(problem_key)
+                       if cache is not None and problem_key is not None else [])
     z_seed = space.reduce(np.array(seeds))[: settings.population]
     rng = np.random.default_rng(settings.seed)
-    z_lhs = (latin_hypercube(space, settings.population - len(z_seed), rng)
+    z_lhs = (ga.latin_hypercube(space, settings.population - len(z_seed), rng)
              if settings.population > len(z_seed) else None)
     z0 = z_seed if z_lhs is None else np.vstack([z_seed, z_lhs])
-    problem = _problem(dim, space, n_obj=2 if settings.algorithm == "nsga2" else 1)
+    problem = ga.problem(dim, space, n_obj=2 if settings.algorithm == "nsga2" else 1)
     algorithm = None  # set up once the first generation (z0) is scored
     # Scenario augmentation: halfway, the worst corners of the block for the best so far
     # join the ensemble and the search goes on from its population on the wider set.
@@ -612,15 +173,16 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
     with Alarm(search_deadline, cancel, reserve=scorer.tail) as alarm:
         while generation < settings.generations:
             if generation == augment_at and best_z is not None:
-                worst = _worst_corners(scorer, space.full(best_z[None]), vehicle,
+                assert algorithm is not None  # set up in the generation that set best_z
+                worst = worst_corners(scorer, space.full(best_z[None]), vehicle,
                                        settings.adversarial)
                 scorer.ensemble = Ensemble.of((*scorer.ensemble.members, *worst),
                                               scorer.ensemble.noise)
                 # The objective changed: earlier scores are on the smaller set; start again
                 # from the current population, and judge the answer on this phase alone.
-                algorithm = _algorithm(settings, problem, algorithm.pop.get("X"),
+                algorithm = ga.algorithm(settings, problem, algorithm.pop.get("X"),
                                        settings.seed + 1, settings.generations - generation)
-                earlier = list(_elite(np.vstack(archive_z), np.vstack(archive_f)[:, 2],
+                earlier = list(ga.elite(np.vstack(archive_z), np.vstack(archive_f)[:, 2],
                                       settings.elite))
                 archive_z, archive_f = [], []
                 best_so_far, best_z, ise_limit = None, None, np.inf
@@ -634,19 +196,22 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
             if len(done) < len(z):
                 # Interrupted inside the generation: keep what was scored, tell pymoo nothing.
                 if len(done):
+                    assert r is not None  # objectives gives the result of what it scored
                     archive_z.append(z[done])
                     archive_f.append(np.c_[f_track, f_energy, total,
                                            r.grid(r.rms).mean(axis=1),
                                            r.grid(r.energy).mean(axis=1)])
                 stopped_by = "cancel" if cancel is not None and cancel.is_set() else "deadline"
                 break
+            assert r is not None  # every row of z was scored (z is never empty)
             objectives = (np.c_[f_track, f_energy] if settings.algorithm == "nsga2"
                           else total[:, None])
             if algorithm is None:
-                algorithm = _algorithm(settings, problem, z0, settings.seed, settings.generations)
+                algorithm = ga.algorithm(settings, problem, z0, settings.seed,
+                                         settings.generations)
                 pop = algorithm.ask()
                 # pymoo's first population is z0 without exact duplicates: z0's scores, picked.
-                first = {}
+                first: dict[bytes, int] = {}
                 for i, row in enumerate(z0):
                     first.setdefault(row.tobytes(), i)
                 objectives = objectives[[first[row.tobytes()] for row in pop.get("X")]]
@@ -666,8 +231,8 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
                                       diverged=bool(np.any(g(r.diverged)[i])),
                                       f_track=float(f_track[i]), f_energy=float(f_energy[i]))
                 if not best_so_far.diverged:
-                    worst = float(g(r.rms)[i].max())
-                    ise_limit = ((TRUNCATE_FACTOR * max(worst, RMS_SCALE)) ** 2
+                    worst_rms = float(g(r.rms)[i].max())
+                    ise_limit = ((TRUNCATE_FACTOR * max(worst_rms, RMS_SCALE)) ** 2
                                  * scorer.rollout.steps * task.dt)
             generation += 1
             history.append(best_so_far.objective)
@@ -678,12 +243,15 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
                 stopped_by = "cancel"
                 break
             # Anytime: stop when the next generation would overrun the deadline.
-            if (search_deadline is not None and generation < settings.generations
-                    and time.perf_counter() + float(np.median(gen_times)) > alarm.due()):
-                stopped_by = "deadline"
-                break
+            if search_deadline is not None and generation < settings.generations:
+                ends = time.perf_counter() + float(np.median(gen_times))
+                due = alarm.due()
+                assert due is not None  # the alarm was set with search_deadline
+                if ends > due:
+                    stopped_by = "deadline"
+                    break
 
-    rows = [start]
+    picked = [start]
     if archive_z:
         all_z = np.vstack(archive_z)
         all_f = np.vstack(archive_f)
@@ -693,12 +261,12 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         # The weighted choice over everything evaluated lies on that front by construction;
         # with validation the elite goes on to the wider set of plants.
         k = settings.elite if validating(settings, vehicle) else 1
-        rows += list(space.full(_elite(all_z, all_f[:, 2], k)))
+        picked += list(space.full(ga.elite(all_z, all_f[:, 2], k)))
         if earlier:
-            rows += list(space.full(np.array(earlier)))
+            picked += list(space.full(np.array(earlier)))
     else:
         pareto, pareto_re = np.zeros((0, 2)), np.zeros((0, 2))
-    rows = np.vstack(rows)
+    rows = np.vstack(picked)
     wide = None
     if validating(settings, vehicle) and len(rows) > 2:
         # The elite (best first) on the search's plants plus every corner, in chunks: at
@@ -709,9 +277,9 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
                              *corners(vehicle.uncertainty, vehicle.thrusters.n)),
                             scorer.ensemble.noise)
         with Alarm(deadline, cancel, reserve=scorer.tail) as late:
-            wide, done = scorer.judge(rows, judge, late, first=2)
-        if done >= 2:
-            keep = [0, 1 + int(np.argmin(wide[1:done]))]
+            wide, judged = scorer.judge(rows, judge, late, first=2)
+        if judged >= 2:
+            keep = [0, 1 + int(np.argmin(wide[1:judged]))]
             rows, wide = rows[keep], wide[keep]
         else:
             rows, wide = rows[:2], None
@@ -732,80 +300,7 @@ def optimize(vehicle, task, current, settings=None, progress=None, cancel=None, 
         pareto_rms_energy=pareto_re, stopped_by=stopped_by, best_ensemble=best_ens,
         current_ensemble=current_ens)
     if cache is not None and stopped_by == "generations":
+        assert run_key is not None and problem_key is not None  # set with the cache
         cache.put(run_key, problem_key, best_x, best_fit, generation, scorer.evaluations,
                   best_ens)
     return result
-
-
-def _algorithm(settings, problem, z0, seed, generations):
-    """A pymoo GA (or NSGA-II) set up on ``problem`` from the genes ``z0``."""
-    operators = dict(sampling=Population.new("X", z0), crossover=SBX(prob=0.9, eta=15),
-                     mutation=PM(eta=20), eliminate_duplicates=_ExactDuplicates())
-    cls = NSGA2 if settings.algorithm == "nsga2" else GA
-    algorithm = cls(pop_size=settings.population, **operators)
-    algorithm.setup(problem, seed=seed, termination=("n_gen", generations))
-    return algorithm
-
-
-def _worst_corners(scorer, x, vehicle, k):
-    """The ``k`` corners of the uncertainty block on which genome ``x`` scores worst."""
-    cs = corners(vehicle.uncertainty, vehicle.thrusters.n)
-    r = scorer.rollout.run(x, x0=scorer.x0, ensemble=Ensemble.of(cs), health=scorer.health)
-    _, _, total, _, _ = lane_objectives(r, scorer.rollout.steps, scorer.settings)
-    scorer.evaluations += 1
-    return [cs[i] for i in np.argsort(-total, kind="stable")[:k]]
-
-
-def validating(settings, vehicle):
-    """True when the answer is checked on the uncertainty block's corners too."""
-    return (settings.validate == "corners" and settings.ensemble > 1
-            and vehicle.uncertainty.any)
-
-
-def _elite(z, score, k):
-    """The ``k`` best distinct rows of ``z`` by ``score`` (lowest first)."""
-    out, seen = [], set()
-    for i in np.argsort(score, kind="stable"):
-        key = z[i].tobytes()
-        if key in seen:
-            continue
-        seen.add(key)
-        out.append(z[i])
-        if len(out) == k:
-            break
-    return np.array(out)
-
-
-def latin_hypercube(space, n, rng):
-    """``n`` free-gene rows spread over the search box by Latin hypercube sampling.
-
-    scipy's sampler is O(n d); pymoo's max-min LHS compares every pair twenty
-    times, which alone took a minute for a population of 10,000.
-    """
-    lo, hi = space.lower[space.free], space.upper[space.free]
-    unit = qmc.LatinHypercube(d=len(lo), rng=rng).random(n)
-    return lo + unit * (hi - lo)
-
-
-class _ExactDuplicates(DuplicateElimination):
-    """Rows equal bit for bit are duplicates: a hash set, O(n).
-
-    pymoo's default (distance <= 1e-16) says the same for genes of order one
-    but computes every pairwise distance: 5 s per generation at population 10,000.
-    """
-
-    def _do(self, pop, other, is_duplicate):
-        seen = set() if other is None else {row.tobytes() for row in other.get("X")}
-        for i, row in enumerate(pop.get("X")):
-            key = row.tobytes()
-            if key in seen:
-                is_duplicate[i] = True
-            else:
-                seen.add(key)
-        return is_duplicate
-
-
-def _problem(dim, space, n_obj=1):
-    return Problem(n_var=dim, n_obj=n_obj, xl=space.lower[space.free],
-                   xu=space.upper[space.free])
-

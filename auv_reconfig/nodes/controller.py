@@ -39,21 +39,23 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core.blend import LinearBlend
-from auv_reconfig.core.configuration import GAIN_LIMITS, TRACKING_POINT_LIMIT
+from auv_reconfig.core.configuration import GAIN_LIMITS, TRACKING_POINT_LIMIT, unstable_integral
 from auv_reconfig.core.plant import ControlLaw
 from auv_reconfig.core.vehicle import load_vehicle
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare, resolve_path
+from auv_reconfig.ros.params import declare, resolve_path
 from auv_reconfig.ros.qos import LOOP_QOS
 from auv_reconfig.ros.runner import entry, run
 
 MAX_PENDING = 64  # references kept waiting for their odometry
 
 PARAMS = [
-    Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML (model of the law)',
+    Param('vehicle_file', defaults.VEHICLE, 'vehicle YAML (model of the law)',
           read_only=True),
     Param('kp', [0.4, 0.4, 0.4, 1.0, 1.0, 0.4], 'proportional gains per DOF (surge, sway, '
           'heave, roll, pitch, yaw), 1/s^2', size=6, lo=0.0, hi=GAIN_LIMITS['kp']),
@@ -122,12 +124,9 @@ class ControllerNode(SuiteNode):
 
     def _check(self, new):
         g = self._merged(new)
-        bad = np.flatnonzero((g['ki'] > 0) & (g['ki'] >= g['kp'] * g['kd']))
-        if bad.size:
-            i = int(bad[0])
-            return (f'ki[{i}]: {g["ki"][i]:g} must be below kp*kd = '
-                    f'{g["kp"][i] * g["kd"][i]:g} (the stability limit of the integral loop)')
-        return None
+        unstable = unstable_integral(g['kp'], g['kd'], g['ki'])
+        return None if unstable is None else f'ki[{unstable[0]}]: {unstable[1]}'
+
 
     def _on_change(self, new):
         target = self.gains.target

@@ -30,7 +30,11 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from auv_reconfig.core.configuration import GAIN_LIMITS, TRACKING_POINT_LIMIT, PropulsionConfig
+from auv_reconfig.core.configuration import (
+    TRACKING_POINT_LIMIT,
+    PropulsionConfig,
+    check_configuration,
+)
 from auv_reconfig.core.faults import ThrusterHealth
 from auv_reconfig.core.schema import Fields
 from auv_reconfig.core.tasks import load_task
@@ -317,7 +321,6 @@ def _twist_array(twists):
 
 
 # -- configurations, tasks, fitness ---------------------------------------------
-ANGLE_SNAP = 1e-4  # rad: a value this close to a bound is taken as the bound (90 deg = 1.5708)
 
 
 def config_to_msg(config, msg_type):
@@ -337,51 +340,18 @@ def config_to_msg(config, msg_type):
 def config_from_msg(msg, vehicle: Vehicle, field='current'):
     """Core PropulsionConfig from a message, checked against ``vehicle``.
 
-    Raises ValueError naming the field: thruster count, angle bounds, gains >= 0,
-    finiteness. An angle within ``ANGLE_SNAP`` of a bound (a bound typed with four
-    decimals, 1.5708 for 90 deg) is taken as that bound.
+    ``configuration.check_configuration`` decides: a bad value raises ValueError
+    naming ``<field>.<key>[i]`` (thruster count, finiteness, angle bounds, gain
+    limits, the tracking point, the integral loop's stability); an angle within
+    ``ANGLE_TOLERANCE`` of a bound is taken as that bound.
     """
-    t = vehicle.thrusters
-    az = np.array(msg.azimuth, dtype=float)
-    el = np.array(msg.elevation, dtype=float)
-    for key, value in (('azimuth', az), ('elevation', el)):
-        if value.shape != (t.n,):
-            raise ValueError(f'{field}.{key}: needs {t.n} angles for vehicle {vehicle.name} '
-                             f'({", ".join(t.names)}), got {value.size}')
-    kp = np.array(msg.kp, dtype=float)
-    kd = np.array(msg.kd, dtype=float)
-    ki = np.array(msg.ki, dtype=float)
-    rp = np.array([msg.tracking_point.x, msg.tracking_point.y, msg.tracking_point.z])
-    for key, value in (('azimuth', az), ('elevation', el), ('kp', kp), ('kd', kd),
-                       ('ki', ki), ('tracking_point', rp)):
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f'{field}.{key}: must be finite, got {value.tolist()}')
-    for key, value, lo, hi in (('azimuth', az, t.az_min, t.az_max),
-                               ('elevation', el, t.el_min, t.el_max)):
-        bad = np.flatnonzero((value < lo - ANGLE_SNAP) | (value > hi + ANGLE_SNAP))
-        if bad.size:
-            i = int(bad[0])
-            raise ValueError(
-                f'{field}.{key}[{i}]: {value[i]:.7g} rad ({math.degrees(value[i]):.4f} deg) is '
-                f'outside the bounds of thruster {t.names[i]} [{lo[i]:.7g}, {hi[i]:.7g}] rad '
-                f'([{math.degrees(lo[i]):g}, {math.degrees(hi[i]):g}] deg)')
-        np.clip(value, lo, hi, out=value)
-    for key, value in (('kp', kp), ('kd', kd), ('ki', ki)):
-        if value.shape != (6,):
-            raise ValueError(f'{field}.{key}: needs 6 gains, got {value.size}')
-        if np.any(value < 0) or np.any(value > GAIN_LIMITS[key]):
-            raise ValueError(f'{field}.{key}: gains must be in [0, {GAIN_LIMITS[key]:g}], got '
-                             f'{value.tolist()}')
-    if np.any(np.abs(rp) > TRACKING_POINT_LIMIT):
-        raise ValueError(f'{field}.tracking_point: must be within ±{TRACKING_POINT_LIMIT:g} m, '
-                         f'got {rp.tolist()}')
-    unstable = np.flatnonzero((ki > 0) & (ki >= kp * kd))
-    if unstable.size:
-        i = int(unstable[0])
-        raise ValueError(f'{field}.ki[{i}]: {ki[i]:g} must be below kp*kd = {kp[i] * kd[i]:g} '
-                         '(the stability limit of the integral loop)')
-    return PropulsionConfig(name=msg.name or 'requested', azimuth=az, elevation=el, kp=kp,
-                            kd=kd, ki=ki, tracking_point=rp)
+    p = msg.tracking_point
+    config = PropulsionConfig(
+        name=msg.name or 'requested', azimuth=np.array(msg.azimuth, dtype=float),
+        elevation=np.array(msg.elevation, dtype=float), kp=np.array(msg.kp, dtype=float),
+        kd=np.array(msg.kd, dtype=float), ki=np.array(msg.ki, dtype=float),
+        tracking_point=np.array([p.x, p.y, p.z], dtype=float))
+    return check_configuration(config, vehicle, prefix=f'{field}.')
 
 
 def task_to_msg(task, msg_type):

@@ -1,9 +1,10 @@
 # Defaults of the controller node (auv_reconfig/nodes/controller.py), equal to the code's:
+# vehicle_file: the suite's defaults, not restated here
+# (auv_reconfig/core/defaults.py); set one here to override it.
 # the rsm_fixed configuration's gains; the supervisor changes them live at each task change.
 /**/controller:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     use_sim_time: true
-    vehicle_file: config/vehicles/rsm.yaml
     kp: [0.4, 0.4, 0.4, 1.0, 1.0, 0.4]          # 1/s^2 (surge, sway, heave, roll, pitch, yaw)
     kd: [1.3, 1.3, 1.3, 2.0, 2.0, 1.3]          # 1/s
     ki: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]          # 1/s^3, each below kp*kd

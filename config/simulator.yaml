@@ -1,10 +1,10 @@
 # Defaults of the simulator node (auv_reconfig/nodes/simulator.py), equal to the code's
+# vehicle_file, mission_file: the suite's defaults, not restated here
+# (auv_reconfig/core/defaults.py); set one here to override it.
 # (a test keeps them so); `ros2 param describe` gives each parameter's meaning and range.
 /**/simulator:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     use_sim_time: false                         # it owns time: it publishes /clock
-    vehicle_file: config/vehicles/rsm.yaml      # relative to the package share dir
-    mission_file: config/missions/tidal_turbine.yaml   # start on the first task's start pose
     initial_pose: [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]  # x, y, z m NED; roll, pitch, yaw rad (no mission)
     initial_configuration: ""                   # empty: the vehicle's baseline
     dt: 0.02                                    # s (50 Hz)

@@ -1,12 +1,12 @@
 # Defaults of the supervisor node (auv_reconfig/nodes/supervisor.py), equal to the code's.
+# mission_file, control_rate_hz: the suite's defaults, not restated here
+# (auv_reconfig/core/defaults.py); set one here to override it.
 /**/supervisor:  # any namespace: a namespaced suite reads the same file
   ros__parameters:
     use_sim_time: true
-    mission_file: config/missions/tidal_turbine.yaml
     vehicle_file: ''                            # '' = the mission's vehicle
     plan_file: ''                               # '' = the mission's own plan
     initial_configuration: ''                   # name, configuration YAML, or '' = baseline
-    control_rate_hz: 50.0                       # Hz, = 1 / the simulator's dt (0: the mission's)
     task_count: 0                               # 0: every task
     lookahead: true                             # refine task k+1's plan while task k flies
     lookahead_tolerance: 0.5                    # m

@@ -49,7 +49,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from auv_reconfig.app import suite
-from auv_reconfig.ros import names
+from auv_reconfig.core import defaults
+from auv_reconfig.graph import names
 
 TRUE = ('1', 'true', 'yes', 'on')
 
@@ -151,8 +152,8 @@ def generate_launch_description():
     """One vehicle's suite: recorder, optimizer, simulator, controller, allocator, supervisor."""
     share = get_package_share_directory(suite.PACKAGE)
     return LaunchDescription([
-        DeclareLaunchArgument('mission', default_value=os.path.join(
-            share, 'config', 'missions', 'tidal_turbine.yaml'), description='mission YAML'),
+        DeclareLaunchArgument('mission', default_value=os.path.join(share, defaults.MISSION),
+                              description='mission YAML'),
         DeclareLaunchArgument('plan', default_value='',
                               description="the mission plan ('' = the mission's own)"),
         DeclareLaunchArgument('tasks', default_value='0',
@@ -163,9 +164,9 @@ def generate_launch_description():
                               description="the vehicle's namespace"),
         DeclareLaunchArgument('use_sim_time', default_value='true',
                               description='every node but the simulator on /clock'),
-        DeclareLaunchArgument('real_time_factor', default_value='5.0',
+        DeclareLaunchArgument('real_time_factor', default_value=str(defaults.REAL_TIME_FACTOR),
                               description='sim s per wall s at most (0 = unlimited)'),
-        DeclareLaunchArgument('control_rate_hz', default_value='50.0',
+        DeclareLaunchArgument('control_rate_hz', default_value=str(defaults.CONTROL_RATE_HZ),
                               description='control and simulation rate, Hz'),
         DeclareLaunchArgument('record', default_value='true',
                               description='record the run with the recorder node'),

@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core.schema import ConfigError
 from auv_reconfig.core.settings import BUDGET_LIMITS, OptimizerSettings
 
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT_MISSION = "config/missions/tidal_turbine.yaml"
+DEFAULT_MISSION = defaults.MISSION
 
 
 class UsageError(Exception):

@@ -20,7 +20,8 @@ import json
 import sys
 from pathlib import Path
 
-from auv_reconfig.ros import names
+from auv_reconfig.core import defaults
+from auv_reconfig.graph import names
 
 SHIPPED = Path('config') / 'foxglove' / 'auv_reconfig.json'
 TARGET = (45.0, 0.0, 12.0)  # m NED: the shipped mission's survey circle, before the turbine
@@ -114,7 +115,7 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(prog='python -m auv_reconfig.app.live_layout',
                                  description=__doc__.split('\n\n')[0])
-    ap.add_argument('--vehicle', default='config/vehicles/rsm.yaml', help='vehicle YAML')
+    ap.add_argument('--vehicle', default=defaults.VEHICLE, help='vehicle YAML')
     ap.add_argument('--namespace', default=names.DEFAULT_NAMESPACE)
     ap.add_argument('--output', default=str(SHIPPED))
     args = ap.parse_args(argv)

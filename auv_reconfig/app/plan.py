@@ -23,9 +23,10 @@ import time
 from pathlib import Path
 
 from auv_reconfig.app.common import DEFAULT_MISSION, Parser, UsageError, bounded, run_command
+from auv_reconfig.core import defaults
 from auv_reconfig.core.schema import ConfigError
 
-DEFAULT_FLIGHT_RATE = 50.0  # Hz, the bring-up's default control rate
+DEFAULT_FLIGHT_RATE = defaults.CONTROL_RATE_HZ  # Hz, what the bring-up flies at
 
 
 def run_plan_jobs(client, problems, bar):

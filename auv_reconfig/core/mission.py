@@ -26,15 +26,18 @@ handling; the supervisor injects them into the simulated plant)::
          azimuth_deg: 0.0, elevation_deg: 60.0}
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+from . import defaults
 from .faults import ScheduledFault, parse_fault
-from .plan import load_plan_budget
+from .plan import PlanBudget, load_plan_budget
 from .schema import ConfigError, Fields, load_yaml
 from .settings import BUDGET_LIMITS, LOST_RMS, OptimizerSettings
-from .tasks import POSITION_LIMIT, check_continuity, load_task
-from .vehicle import load_vehicle
+from .tasks import POSITION_LIMIT, Task, check_continuity, load_task
+from .vehicle import Vehicle, load_vehicle
 
 _MISSION_FIELDS = {"name", "description", "vehicle", "control_rate_hz", "search_rate_hz",
                    "turbine", "optimizer", "plan", "tolerance", "tasks", "faults"}
@@ -48,19 +51,19 @@ class Mission:
     """A loaded mission: its vehicle, its tasks in order, and metadata."""
 
     name: str
-    vehicle: object
-    tasks: tuple
+    vehicle: Vehicle
+    tasks: tuple[Task, ...]
     budget: OptimizerSettings  # what the supervisor asks for at each task change
     source: str
     vehicle_path: str
-    turbine: dict = field(default_factory=dict)
-    faults: tuple = ()  # ScheduledFault, in the order given
+    turbine: dict[str, float | list[float]] = field(default_factory=dict)
+    faults: tuple[ScheduledFault, ...] = ()  # in the order given
     search_rate_hz: float = 20.0  # the rate every search flies the tasks at
-    plan_budget: object = None  # plan.PlanBudget
-    plan_file: str = None  # as written in the file (relative to it), or None
-    tolerances: dict = field(default_factory=dict)  # task name -> RMS tolerance, m
+    plan_budget: PlanBudget | None = None
+    plan_file: str | None = None  # as written in the file (relative to it), or None
+    tolerances: dict[str, float] = field(default_factory=dict)  # task name -> RMS tolerance, m
 
-    def task(self, name):
+    def task(self, name: str) -> Task:
         """The task called ``name``."""
         for task in self.tasks:
             if task.name == name:
@@ -69,7 +72,7 @@ class Mission:
         raise KeyError(f"mission {self.name!r} has no task {name!r} (tasks: {known})")
 
 
-def load_mission(path, vehicle_path=None):
+def load_mission(path: str | Path, vehicle_path: str | Path | None = None) -> Mission:
     """Read and validate a mission file; ``vehicle_path`` overrides its ``vehicle``."""
     path = Path(path)
     f = Fields(load_yaml(path), path)
@@ -83,16 +86,18 @@ def load_mission(path, vehicle_path=None):
         o = f.sub("optimizer")
         o.reject_unknown(_OPTIMIZER_FIELDS)
         # The one table of budget limits (settings.BUDGET_LIMITS), as for the CLI and service.
-        budget = OptimizerSettings(**{
+        values: dict[str, Any] = {  # an int or a float per field
             key: (o.int if BUDGET_LIMITS[key][0] is int else o.float)(
                 key, default, lo=BUDGET_LIMITS[key][1], hi=BUDGET_LIMITS[key][2])
-            for key, default in (("population", 64), ("generations", 40), ("deadline", 10.0),
-                                 ("seed", 0))})
+            for key, default in (("population", defaults.POPULATION),
+                                 ("generations", defaults.GENERATIONS), ("deadline", 10.0),
+                                 ("seed", 0))}
+        budget = OptimizerSettings(**values)
     search_rate = f.float("search_rate_hz", rate, lo=1.0, hi=1000.0)
     plan_budget, plan_file = load_plan_budget(f.sub("plan", {}))
     default_tolerance = f.float("tolerance", LOST_RMS, lo=0.001, lo_open=False, hi=100.0)
     tolerances = {}
-    tasks = []
+    tasks: list[Task] = []
     for i, tf in enumerate(f.items("tasks")):
         previous = tasks[-1] if tasks else None
         tolerance = tf.float("tolerance", default_tolerance, lo=0.001, hi=100.0)
@@ -116,10 +121,10 @@ def load_mission(path, vehicle_path=None):
                    plan_file=plan_file, tolerances=tolerances)
 
 
-def load_turbine(f):
+def load_turbine(f: Fields) -> dict[str, float | list[float]]:
     """The ``turbine`` block (drawn in reports): hub (m, NED), rotor radius, axis, seabed."""
     f.reject_unknown(_TURBINE_FIELDS)
-    out = {}
+    out: dict[str, float | list[float]] = {}
     if f.has("hub"):
         out["hub"] = list(f.vector("hub", 3, lo=-POSITION_LIMIT, hi=POSITION_LIMIT))
     for key, lo, hi in (("rotor_radius", 0.0, 1000.0), ("axis_deg", -360.0, 360.0),
@@ -129,7 +134,7 @@ def load_turbine(f):
     return out
 
 
-def load_fault(f, vehicle, tasks):
+def load_fault(f: Fields, vehicle: Vehicle, tasks: Sequence[Task]) -> ScheduledFault:
     """One entry of a mission's ``faults`` list, checked against its vehicle and tasks."""
     f.reject_unknown(_FAULT_FIELDS)
     names = [t.name for t in tasks]

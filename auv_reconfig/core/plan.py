@@ -37,16 +37,21 @@ import dataclasses
 import hashlib
 import json
 import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
+from . import defaults
 from .configuration import PropulsionConfig, check_configuration, config_to_dict, genome_size
 from .faults import ThrusterFault, ThrusterHealth
 from .files import write_atomic
 from .schema import ConfigError, Fields, load_yaml
 from .settings import BUDGET_LIMITS, OptimizerSettings
+from .tasks import Task
+from .vehicle import Vehicle
 
 FORMAT = 2  # bump when what a plan means changes (its entries are then recomputed)
 KINDS = ("plan", "dead", "stuck")  # the planned configuration and the two contingencies
@@ -69,15 +74,15 @@ class PlanBudget:
     besides the corners of the uncertainty block.
     """
 
-    population: int = 64
-    generations: int = 40
+    population: int = defaults.POPULATION
+    generations: int = defaults.GENERATIONS
     ensemble: int = 8
     restarts: int = 3
     contingency_restarts: int = 1
     seed: int = 0
     draws: int = 32
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         OptimizerSettings(population=self.population, generations=self.generations,
                           ensemble=self.ensemble, seed=self.seed)  # ValueError naming the field
         for name, lo, hi in (("restarts", 1, 20), ("contingency_restarts", 1, 20),
@@ -86,13 +91,13 @@ class PlanBudget:
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
                 raise ValueError(f"{name}: must be an integer in [{lo}, {hi}], got {v!r}")
 
-    def settings(self, restart):
+    def settings(self, restart: int) -> OptimizerSettings:
         """The robust GA settings of restart number ``restart``."""
         return OptimizerSettings(population=self.population, generations=self.generations,
                                  ensemble=self.ensemble, seed=self.seed + restart)
 
 
-def load_plan_budget(f: Fields):
+def load_plan_budget(f: Fields) -> tuple[PlanBudget, str | None]:
     """The mission file's ``plan`` block (``Fields``): (PlanBudget, file or None)."""
     f.reject_unknown(_PLAN_FIELDS)
     d = PlanBudget()
@@ -110,7 +115,34 @@ def load_plan_budget(f: Fields):
 # -- what a plan is computed for ----------------------------------------------------------
 
 
-def search_tasks(mission):
+class _MissionLike(Protocol):
+    """What this module reads of a ``mission.Mission`` (whose module imports this one)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def vehicle(self) -> Vehicle: ...
+
+    @property
+    def tasks(self) -> Sequence[Task]: ...
+
+    @property
+    def source(self) -> str: ...
+
+    @property
+    def search_rate_hz(self) -> float: ...
+
+    @property
+    def plan_budget(self) -> PlanBudget | None: ...
+
+    @property
+    def plan_file(self) -> str | None: ...
+
+    def task(self, name: str) -> Task: ...
+
+
+def search_tasks(mission: _MissionLike) -> tuple[Task, ...]:
     """The mission's tasks at its search rate (what every plan and refinement search flies)."""
     dt = 1.0 / mission.search_rate_hz
     return tuple(dataclasses.replace(t, dt=dt) for t in mission.tasks)
@@ -134,7 +166,7 @@ def _task_doc(task):
     return d
 
 
-def fingerprints(mission, budget):
+def fingerprints(mission: _MissionLike, budget: PlanBudget) -> dict[str, str]:
     """{'mission', 'vehicle', 'budget', 'key'}: SHA-256 hex digests of what a plan depends on.
 
     mission: the tasks as the searches fly them (search rate included); vehicle:
@@ -173,19 +205,19 @@ class PlanJob:
     restart: int = 0
 
     @property
-    def name(self):
+    def name(self) -> str:
         """'survey', 'survey/stern_port/dead', with '#<restart>' when it is not the first."""
         base = self.task if self.kind == "plan" else f"{self.task}/{self.thruster}/{self.kind}"
         return base if self.restart == 0 else f"{base}#{self.restart}"
 
 
-def planned_jobs(mission, budget):
+def planned_jobs(mission: _MissionLike, budget: PlanBudget) -> list[PlanJob]:
     """The first stage: every task's planned configuration, each of its restarts."""
     return [PlanJob(t.name, "plan", restart=r) for t in mission.tasks
             for r in range(budget.restarts)]
 
 
-def contingency_kinds(vehicle, thruster):
+def contingency_kinds(vehicle: Vehicle, thruster: str) -> tuple[str, ...]:
     """The contingencies a thruster needs: 'dead', and 'stuck' when it has a servo."""
     t = vehicle.thrusters
     i = t.names.index(thruster)
@@ -193,7 +225,7 @@ def contingency_kinds(vehicle, thruster):
     return CONTINGENCIES if servo else CONTINGENCIES[:1]
 
 
-def contingency_jobs(mission, budget):
+def contingency_jobs(mission: _MissionLike, budget: PlanBudget) -> list[PlanJob]:
     """The second stage (it needs the first's answers): every task x thruster x kind.
 
     A thruster on a fixed mount (no servo: its angle ranges are single values)
@@ -205,7 +237,8 @@ def contingency_jobs(mission, budget):
             for r in range(budget.contingency_restarts)]
 
 
-def contingency_health(vehicle, planned, thruster, kind):
+def contingency_health(vehicle: Vehicle, planned: PropulsionConfig, thruster: str, kind: str
+                       ) -> ThrusterHealth:
     """ThrusterHealth of a contingency: ``thruster`` dead, or stuck at ``planned``'s angles."""
     t = vehicle.thrusters
     i = t.names.index(thruster)
@@ -220,15 +253,16 @@ class PlanProblem:
     """Everything one job needs (picklable: what a Dask worker receives)."""
 
     job: PlanJob
-    vehicle: object
-    task: object  # at the search rate
-    flight_task: object  # at the flight rate, for the test-set figures
+    vehicle: Vehicle
+    task: Task  # at the search rate
+    flight_task: Task  # at the flight rate, for the test-set figures
     budget: PlanBudget
     start: PropulsionConfig  # the warm start: the baseline, or the planned configuration
-    health: ThrusterHealth = None
+    health: ThrusterHealth | None = None
 
 
-def problem(mission, budget, job, flight_rate_hz, planned=None):
+def problem(mission: _MissionLike, budget: PlanBudget, job: PlanJob, flight_rate_hz: float,
+            planned: PropulsionConfig | None = None) -> PlanProblem:
     """The PlanProblem of ``job`` (``planned``: the task's planned configuration, stage 2)."""
     vehicle = mission.vehicle
     task = {t.name: t for t in search_tasks(mission)}[job.task]
@@ -241,18 +275,20 @@ def problem(mission, budget, job, flight_rate_hz, planned=None):
                        contingency_health(vehicle, planned, job.thruster, job.kind))
 
 
-def solve(p):
+def solve(p: PlanProblem) -> dict[str, Any]:
     """Run one job: its search, selection score and test-set figures (a JSON-ready dict).
 
     Deterministic: the result depends on ``p`` alone.
     """
     from .designs import held, score_design, selection_plants, test_set
-    from .optimizer import Scorer, optimize
+    from .optimizer import optimize
+    from .scoring import Scorer
 
     settings = p.budget.settings(p.job.restart)
     searched = p.vehicle if p.job.kind == "plan" else held(p.vehicle, p.start,
                                                           "tracking_point")
     result = optimize(searched, p.task, p.start, settings, health=p.health)
+    assert result.best_ensemble is not None  # optimize always scores its answer's ensemble
     best = result.best
     selector = selection_plants(p.vehicle, settings)
     score = Scorer(p.vehicle, p.task, settings, ensemble=selector, health=p.health)
@@ -267,7 +303,7 @@ def solve(p):
             "evaluations": int(result.evaluations), "test": figures}
 
 
-def best_restart(results):
+def best_restart(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The result of lowest selection score among a job's restarts (the first on ties)."""
     return min(results, key=lambda r: (r["selection"], results.index(r)))
 
@@ -286,12 +322,12 @@ class Entry:
 
     config: PropulsionConfig
     selection: float  # objective on the selection plants (its own search's rate)
-    test: dict
-    search: dict = field(default_factory=dict)
+    test: dict[str, Any]
+    search: dict[str, Any] = field(default_factory=dict)
     generations: int = 0
     restarts: int = 1
     restart: int = 0  # the restart that won (its seed: the budget's seed + this)
-    genome: tuple = ()
+    genome: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -300,30 +336,34 @@ class Plan:
 
     mission: str
     vehicle: str
-    thrusters: tuple
-    fingerprints: dict
+    thrusters: tuple[str, ...]
+    fingerprints: dict[str, str]
     budget: PlanBudget
     search_rate_hz: float
     flight_rate_hz: float
-    tasks: dict  # task name -> Entry
-    contingencies: dict  # (task, thruster, kind) -> Entry
+    tasks: dict[str, Entry]  # task name -> Entry
+    contingencies: dict[tuple[str, str, str], Entry]  # (task, thruster, kind) -> Entry
     source: str = ""
 
-    def configuration(self, task):
+    def configuration(self, task: str) -> PropulsionConfig:
         """The planned configuration of ``task``."""
         return self.tasks[task].config
 
-    def contingency(self, task, thruster, kind):
+    def contingency(self, task: str, thruster: str, kind: str) -> PropulsionConfig:
         """The contingency of ``task`` for ``thruster`` ``kind`` ('dead' or 'stuck')."""
         return self.contingencies[(task, thruster, kind)].config
 
-    def entry(self, task, thruster=None, kind="plan"):
+    def entry(self, task: str, thruster: str | None = None, kind: str = "plan") -> Entry:
         """The Entry of a task's planned configuration or of one of its contingencies."""
-        return self.tasks[task] if kind == "plan" else \
-            self.contingencies[(task, thruster, kind)]
+        if kind == "plan":
+            return self.tasks[task]
+        if thruster is None:  # no such key: what the lookup below would raise
+            raise KeyError((task, thruster, kind))
+        return self.contingencies[(task, thruster, kind)]
 
 
-def assemble(mission, budget, flight_rate_hz, results):
+def assemble(mission: _MissionLike, budget: PlanBudget, flight_rate_hz: float,
+             results: Mapping[str, dict[str, Any]]) -> Plan:
     """The Plan from every job's result (``results``: job name -> result dict)."""
     n = mission.vehicle.thrusters.n
 
@@ -346,7 +386,9 @@ def assemble(mission, budget, flight_rate_hz, results):
                 float(flight_rate_hz), tasks, cont)
 
 
-def compute_plan(mission, budget, flight_rate_hz, run_jobs=None, progress=None):
+def compute_plan(mission: _MissionLike, budget: PlanBudget, flight_rate_hz: float,
+                 run_jobs: Callable[[list[PlanProblem]], Iterable[dict[str, Any]]] | None = None,
+                 progress: Callable[[int, int], object] | None = None) -> Plan:
     """Compute the whole plan: stage 1, then stage 2 from its answers.
 
     ``run_jobs(problems) -> list of results`` runs jobs (default: one after the
@@ -370,7 +412,8 @@ def compute_plan(mission, budget, flight_rate_hz, run_jobs=None, progress=None):
     return assemble(mission, budget, flight_rate_hz, results)
 
 
-def assemble_planned(mission, budget, results):
+def assemble_planned(mission: _MissionLike, budget: PlanBudget,
+                     results: Mapping[str, dict[str, Any]]) -> dict[str, PropulsionConfig]:
     """{task: planned PropulsionConfig} from the first stage's results."""
     n = mission.vehicle.thrusters.n
     out = {}
@@ -396,7 +439,7 @@ def _entry_doc(e):
             "restarts": e.restarts, "restart": e.restart, "search": e.search, "test": e.test}
 
 
-def plan_document(plan):
+def plan_document(plan: Plan) -> dict[str, Any]:
     """The YAML-ready mapping of ``plan`` (``load_plan`` reads it)."""
     return {
         "format": FORMAT, "mission": plan.mission, "vehicle": plan.vehicle,
@@ -415,7 +458,7 @@ HEADER = ("# Mission plan written by `auv-reconfig plan`: computed, not edited b
           "# figures beside it are for reading. `fingerprints` say what it was computed for.\n")
 
 
-def write_plan(plan, path):
+def write_plan(plan: Plan, path: str | Path) -> None:
     """Write ``plan`` to ``path`` (YAML, atomically)."""
     import yaml
 
@@ -442,7 +485,7 @@ def _read_entry(f, vehicle, name):
                  f.int("restart", 0, lo=0, hi=restarts - 1), tuple(float(v) for v in genome))
 
 
-def read_plan(path, vehicle):
+def read_plan(path: str | Path, vehicle: Vehicle) -> Plan:
     """Read a plan file for ``vehicle`` (structure and configurations checked; not its inputs)."""
     f = Fields(load_yaml(path), path)
     f.reject_unknown({"format", "mission", "vehicle", "thrusters", "fingerprints", "budget",
@@ -484,7 +527,7 @@ def read_plan(path, vehicle):
                 f.float("flight_rate_hz", lo=1.0, hi=1000.0), tasks, cont, str(path))
 
 
-def check_plan(plan, mission, budget):
+def check_plan(plan: Plan, mission: _MissionLike, budget: PlanBudget) -> str | None:
     """Why ``plan`` is not the plan of ``mission`` at ``budget`` (one line), or None."""
     want = fingerprints(mission, budget)
     differ = [k for k in ("mission", "vehicle", "budget") if plan.fingerprints[k] != want[k]]
@@ -501,17 +544,19 @@ def check_plan(plan, mission, budget):
     return None
 
 
-def load_plan(path, mission, budget=None):
+def load_plan(path: str | Path, mission: _MissionLike, budget: PlanBudget | None = None
+              ) -> Plan:
     """The plan at ``path``, checked against ``mission`` (and its plan budget); ConfigError."""
     budget = budget or mission.plan_budget
     plan = read_plan(path, mission.vehicle)
+    assert budget is not None  # a Mission has one: load_mission always sets plan_budget
     why = check_plan(plan, mission, budget)
     if why:
         raise ConfigError(str(path), "", why)
     return plan
 
 
-def default_plan_path(mission):
+def default_plan_path(mission: _MissionLike) -> Path:
     """Where ``mission``'s plan lives: its ``plan.file``, else ``<stem>.plan.yaml`` beside it."""
     src = Path(mission.source)
     if mission.plan_file:
@@ -520,7 +565,7 @@ def default_plan_path(mission):
     return src.with_name(f"{src.stem}.plan.yaml")
 
 
-def summary_rows(plan):
+def summary_rows(plan: Plan) -> list[tuple[str, str, Entry]]:
     """(task, entry label, Entry) rows of the plan, for printing."""
     rows = []
     for name, e in plan.tasks.items():

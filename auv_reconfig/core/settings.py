@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import defaults
+
 ALGORITHMS = ("ga", "nsga2")
 AGGREGATES = ("mean_worst", "cvar")
 SAMPLING = ("lhs", "uniform", "corners", "mixed")
@@ -29,7 +31,7 @@ BUDGET_LIMITS = {
 }
 
 
-def check_budget(name, value):
+def check_budget(name: str, value: object) -> str | None:
     """Why ``value`` is not a valid budget field ``name`` (one line), or None."""
     kind, lo, hi = BUDGET_LIMITS[name]
     if isinstance(value, bool):
@@ -62,9 +64,9 @@ class OptimizerSettings:
     Raises ValueError naming the field on a bad value.
     """
 
-    population: int = 64
-    generations: int = 40
-    deadline: float = 0.0  # s of wall clock, 0 = none
+    population: int = defaults.POPULATION
+    generations: int = defaults.GENERATIONS
+    deadline: float = 0.0  # s of wall clock; 0 = none (the search runs to its generations)
     seed: int = 0
     algorithm: str = "ga"
     w_track: float = 1.0
@@ -78,7 +80,7 @@ class OptimizerSettings:
     adversarial: int = 4
     augment_at: float = 0.67
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in BUDGET_LIMITS:
             why = check_budget(name, getattr(self, name))
             if why:

@@ -47,7 +47,7 @@ def suite_messages(i, t, namespace='auv'):
     from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from auv_reconfig.ros import names
+    from auv_reconfig.graph import names
     from auv_reconfig_interfaces.msg import (
         FaultEvent,
         MissionStatus,
@@ -207,8 +207,8 @@ def bench_writer(n_rounds=2000):
 
 def run_step(total_rate, seconds, env, depth=1000):
     """Record a publisher at ``total_rate`` msg/s; return (published, recorded) dicts."""
+    from auv_reconfig.graph import names
     from auv_reconfig.recording import BagReader
-    from auv_reconfig.ros import names
 
     n_topics = len(names.TOPIC_TYPES)
     per_topic = total_rate / n_topics

@@ -1,5 +1,5 @@
 # Live-view node defaults (auv_reconfig/nodes/live.py): the suite's topics on a Foxglove
-# WebSocket server. The topics default to every suite topic (auv_reconfig/ros/names.py);
+# WebSocket server. The topics default to every suite topic (auv_reconfig/graph/names.py);
 # give `topics:` here ('name:pkg/msg/Type' entries) to relay others.
 /**/live:  # any namespace
   ros__parameters:

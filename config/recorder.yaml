@@ -1,5 +1,5 @@
 # Recorder node defaults (auv_reconfig/nodes/recorder.py).
-# The topics default to every suite topic (auv_reconfig/ros/names.py, the one list);
+# The topics default to every suite topic (auv_reconfig/graph/names.py, the one list);
 # give `topics:` here to record others. An entry is 'name' (subscribed once a publisher
 # shows its type) or 'name:pkg/msg/Type' (subscribed at start-up, so nothing published
 # later is missed); relative names resolve in the recorder's namespace.

@@ -1,9 +1,10 @@
-"""Fast-tier architecture rule: ``auv_reconfig.core`` never depends on ROS.
+"""Fast-tier architecture rules: core never depends on ROS, one home per fact.
 
 What is tested and why
 ----------------------
 The numerics in ``auv_reconfig/core`` are shared by the ROS nodes, the optimiser
-and the offline tools, and are tested without ROS (STYLE.md, rule 1). So:
+and the offline tools, and are tested without ROS (the package's first rule,
+README "Layout": ``core/`` imports no rclpy and no message package). So:
 
 * statically, no module under ``auv_reconfig/core`` imports ``rclpy`` or a
   package whose name ends in ``_msgs`` (every ``import`` and ``from … import``
@@ -15,6 +16,12 @@ and the offline tools, and are tested without ROS (STYLE.md, rule 1). So:
   a third-party package);
 * the checker itself flags each forbidden form, so this test cannot pass by
   looking at nothing.
+
+Across the package: no import circle; no module imports another's private
+(``_``) name; only the ROS adapters (``nodes``, ``ros``, ``live``) import
+``ros`` or ``nodes`` (the bring-up reads the nodes' parameter tables by name at
+run time, nothing more); the graph's names and parameter rows (``graph``) import
+without rclpy; and the suite's defaults (``core.defaults``) are spelled once.
 """
 
 import ast
@@ -185,7 +192,8 @@ def test_the_circle_finder_finds_circles():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-@pytest.mark.parametrize("module", ["auv_reconfig.ros.names", "auv_reconfig.app.suite"])
+@pytest.mark.parametrize("module", ["auv_reconfig.graph.names", "auv_reconfig.graph.params",
+                                    "auv_reconfig.app.suite"])
 def test_names_and_suite_import_without_ros(module):
     """The names and the suite description are read by tools that have no ROS."""
     code = (f"import sys, {module}\n"
@@ -198,7 +206,7 @@ def test_names_and_suite_import_without_ros(module):
 
 def test_publishers_table_is_what_the_nodes_create():
     """``names.PUBLISHERS`` lists exactly the topics each node module creates publishers for."""
-    from auv_reconfig.ros import names
+    from auv_reconfig.graph import names
 
     for node, topics in names.PUBLISHERS.items():
         tree = ast.parse((PACKAGE / "nodes" / f"{node}.py").read_text(encoding="utf-8"))
@@ -214,3 +222,96 @@ def test_publishers_table_is_what_the_nodes_create():
         if not names.TF_AVAILABLE:
             created.discard(names.TF)  # created only where tf2_msgs imports
         assert created == set(topics), node
+
+
+def private_imports(source, package):
+    """Private names ``source`` (a module of ``package``) imports from the package: [text]."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = package.split(".")[: len(package.split(".")) - node.level + 1]
+            module = ".".join(base + ([node.module] if node.module else []))
+        else:
+            module = node.module or ""
+        if module.split(".")[0] != "auv_reconfig":
+            continue
+        found += [f"from {module} import {a.name}" for a in node.names
+                  if a.name.startswith("_") and not a.name.startswith("__")]
+    return found
+
+
+@pytest.mark.parametrize("path", sorted(PACKAGE.rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_no_private_name_is_imported_across_modules(path):
+    me = _module_name(path)
+    package = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    assert private_imports(path.read_text(encoding="utf-8"), package) == []
+
+
+def test_the_private_import_finder_finds_them():
+    source = ("from .optimizer import _Space, optimize\n"
+              "from auv_reconfig.core.ga import SearchSpace as _S, _x\n"
+              "from numpy import _private_numpy\n"
+              "def f():\n    from ..ros.params import _internal\n")
+    assert private_imports(source, "auv_reconfig.core") == [
+        "from auv_reconfig.core.optimizer import _Space", "from auv_reconfig.core.ga import _x",
+        "from auv_reconfig.ros.params import _internal"]
+
+
+ADAPTERS = ("nodes", "ros", "live")
+
+
+def test_only_the_ros_adapters_import_ros_or_nodes():
+    """core, graph, recording, analysis and app import no ``ros`` and no ``nodes`` module."""
+    bad = []
+    for module, deps in import_graph().items():
+        layer = module.split(".")[1] if "." in module else ""
+        if layer in ADAPTERS or module == "auv_reconfig":
+            continue
+        bad += [f"{module} -> {d}" for d in deps if d.split(".")[1] in ("ros", "nodes")]
+    assert bad == []
+
+
+def test_the_suite_defaults_are_spelled_once():
+    """The default mission and vehicle paths are written only in core/defaults.py.
+
+    The nodes' parameter rows, the command line and the launch file take them (and
+    the rate and the GA budget) from there; config/<node>.yaml does not restate them.
+    """
+    from auv_reconfig.core import defaults
+
+    literals = (defaults.MISSION, defaults.VEHICLE)
+    home = PACKAGE / "core" / "defaults.py"
+    spelled = []
+    for path in [*PACKAGE.rglob("*.py"), *(REPO_ROOT / "launch").glob("*.py")]:
+        if path == home:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docs = {id(n.body[0].value) for n in ast.walk(tree)
+                if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef))
+                and n.body and isinstance(n.body[0], ast.Expr)}
+        spelled += [f"{path.relative_to(REPO_ROOT)}:{c.lineno}: {c.value}" for c in ast.walk(tree)
+                    if isinstance(c, ast.Constant) and isinstance(c.value, str)
+                    and id(c) not in docs and any(lit in c.value for lit in literals)]
+    for path in (REPO_ROOT / "config").glob("*.yaml"):
+        spelled += [f"{path.name}: {lit}" for lit in literals
+                    if lit in path.read_text(encoding="utf-8")]
+    assert spelled == []
+    rows = {"vehicle_file": "VEHICLE", "mission_file": "MISSION",
+            "control_rate_hz": "CONTROL_RATE_HZ", "population": "POPULATION",
+            "generations": "GENERATIONS"}
+    seen = 0
+    for path in (PACKAGE / "nodes").glob("*.py"):
+        for call in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(call, ast.Call) and getattr(call.func, "id", "") == "Param"
+                    and isinstance(call.args[0], ast.Constant) and call.args[0].value in rows):
+                default = call.args[1]
+                if isinstance(default, ast.Constant) and default.value == "":
+                    continue  # '' = "the mission's" (a different default, said so)
+                assert (isinstance(default, ast.Attribute) and default.value.id == "defaults"
+                        and default.attr == rows[call.args[0].value]), (path.name,
+                                                                         call.args[0].value)
+                seen += 1
+    assert seen >= 8  # simulator 2, controller, allocator, optimizer 3, supervisor 2

@@ -21,7 +21,7 @@ import yaml
 
 from auv_reconfig.app import mission as bringup
 from auv_reconfig.app import suite
-from auv_reconfig.ros import names
+from auv_reconfig.graph import names
 
 REPO = Path(__file__).resolve().parent.parent
 LAUNCH = REPO / 'launch' / 'mission.launch.py'
@@ -165,8 +165,6 @@ def test_yaml_defaults_equal_the_declared_defaults():
     import importlib
 
     for s in suite.SUITE:
-        if s.name == names.RECORDER:
-            continue  # declared one by one in the node (no PARAMS table)
         module = importlib.import_module(f'auv_reconfig.nodes.{s.name}')
         data = yaml.safe_load((REPO / 'config' / f'{s.name}.yaml').read_text())[
             f'/**/{s.name}']['ros__parameters']

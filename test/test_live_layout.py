@@ -15,8 +15,8 @@ import readme
 
 from auv_reconfig.app.live_layout import SHIPPED, layout
 from auv_reconfig.core.vehicle import load_vehicle
+from auv_reconfig.graph import names
 from auv_reconfig.recording.msgdefs import find_msg_file
-from auv_reconfig.ros import names
 
 REPO = Path(__file__).resolve().parent.parent
 

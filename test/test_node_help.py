@@ -3,7 +3,7 @@
 Each installed executable (``install/auv_reconfig/lib/auv_reconfig/<node>``, what
 ``ros2 run auv_reconfig <node>`` runs) is run with ``--help``: it exits 0 at once,
 prints a usage line and every parameter of its ``PARAMS`` table with its default
-and range (the recorder: every key of its config file), and starts no node (no
+and range, and starts no node (no
 log line of a running node, no DDS participant left). ``--help`` after
 ``--ros-args`` is a ROS argument, not ours (checked in the fast tier).
 """
@@ -15,10 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from auv_reconfig.app import suite
-from auv_reconfig.ros import names
+from auv_reconfig.graph import names
 from auv_reconfig.ros.help import params_help, wants_help
 
 REPO = Path(__file__).resolve().parent.parent
@@ -54,14 +53,9 @@ def test_every_node_answers_help_without_starting(node, ros_env):
     assert text.startswith('usage:'), text[:300]
     assert '[INFO]' not in text + out.stderr, 'a node started'
     module = importlib.import_module(f'auv_reconfig.nodes.{node}')
-    if hasattr(module, 'PARAMS'):
+    if node != names.REPLAY:
         for p in module.PARAMS:
             assert f'  {p.name} (' in text and f') = {p.default!r}' in text, p.name
-    elif node == names.RECORDER:
-        data = yaml.safe_load((REPO / 'config' / f'{node}.yaml').read_text())
-        for key in data[f'/**/{node}']['ros__parameters']:
-            if key != 'use_sim_time':
-                assert f'  {key} = ' in text, key
     else:  # replay: its own argparse help, with defaults
         assert '--rate RATE' in text and '(default: 1.0)' in text
     print(f'{node} --help: {took:.2f} s')

@@ -18,10 +18,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
+from auv_reconfig.graph import names
 from auv_reconfig.nodes.live import LiveNode
 from auv_reconfig.recording.msgdefs import full_definition
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
 from auv_reconfig.ros.qos import LOOP_QOS
 
 pytestmark = pytest.mark.ros

@@ -20,8 +20,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
 
 from auv_reconfig.core.scene import Trail
+from auv_reconfig.graph import names
 from auv_reconfig.nodes.simulator import PATH_EVERY, SimulatorNode
-from auv_reconfig.ros import names
 from auv_reconfig.ros.qos import VISUAL_QOS
 
 pytestmark = pytest.mark.ros

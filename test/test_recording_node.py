@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
+from auv_reconfig.graph import names
 from auv_reconfig.nodes.recorder import SUITE_TOPICS, parse_topic_entry, resolve_vehicle
 from auv_reconfig.recording import BagReader, validate
-from auv_reconfig.ros import names
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'bench' / 'bench_recorder.py'
@@ -102,7 +102,7 @@ def test_records_every_topic_without_loss_and_stores_mission(tmp_path, ros_env):
 
 
 def test_config_file_leaves_the_topics_to_the_names_module():
-    """config/recorder.yaml does not repeat the topic list: one source, ros/names.py."""
+    """config/recorder.yaml does not repeat the topic list: one source, graph/names.py."""
     import yaml
     conf = yaml.safe_load((ROOT / 'config' / 'recorder.yaml').read_text())
     assert 'topics' not in conf['/**/recorder']['ros__parameters']

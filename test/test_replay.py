@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 from rclpy.serialization import serialize_message
 
+from auv_reconfig.graph import names
 from auv_reconfig.recording import BagReader, BagWriter, validate
 from auv_reconfig.recording.qos import profile
-from auv_reconfig.ros import names
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / 'bench' / 'bench_recorder.py'

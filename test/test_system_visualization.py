@@ -36,7 +36,7 @@ from test_plant_loop import write_short_mission
 from auv_reconfig.core.math3d import Rzyx
 from auv_reconfig.core.thrusters import directions
 from auv_reconfig.core.vehicle import load_vehicle
-from auv_reconfig.ros import names
+from auv_reconfig.graph import names
 
 pytestmark = [pytest.mark.system, pytest.mark.slow, pytest.mark.timeout(900)]
 

@@ -2,7 +2,7 @@
 
 Reads any rosbag2 MCAP bag carrying the suite's topics, decoded from the bag's
 own message definitions with ``mcap_ros2`` (no ROS installation needed). The
-suite's names are relative (``auv_reconfig.ros.names``), so a bag holds them
+suite's names are relative (``auv_reconfig.graph.names``), so a bag holds them
 under the vehicle's namespace (``/auv/odom``); the namespace is found from the
 bag, or given when a bag holds several vehicles. Time is sim time: header
 stamps where messages have them, else the log time mapped through /clock.
@@ -17,15 +17,21 @@ event appears once.
 """
 
 import tempfile
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from auv_reconfig.graph import names
 from auv_reconfig.recording import BagError, BagReader, bag_segments
 from auv_reconfig.recording.overlap import Overlap
 from auv_reconfig.recording.qos import load_profiles
-from auv_reconfig.ros import names
+
+if TYPE_CHECKING:  # for an annotation: loaded where it is used, by _load_vehicle
+    from auv_reconfig.core.vehicle import Vehicle
 
 # Report keys of the suite topics (relative names, or absolute ones by convention).
 TOPICS = {
@@ -49,7 +55,7 @@ class ReportError(ValueError):
     """Input a run cannot be read from (bad vehicle file, several vehicles, unwritable output)."""
 
 
-def bag_namespace(topics, namespace=None):
+def bag_namespace(topics: Collection[str], namespace: str | None = None) -> str:
     """The namespace of the suite's topics in a bag (``''`` for the root one).
 
     ``topics`` are the bag's topic names. With ``namespace`` given it is checked;
@@ -80,13 +86,13 @@ def _stamp_ns(msg):
 class TimeBase:
     """Log time (ns) -> sim time (ns), from /clock or stamped messages; identity if none."""
 
-    def __init__(self, log_ns, sim_ns):
+    def __init__(self, log_ns: ArrayLike, sim_ns: ArrayLike):
         order = np.argsort(log_ns, kind='stable')
         self.log = np.asarray(log_ns, dtype=np.int64)[order]
         self.sim = np.maximum.accumulate(np.asarray(sim_ns, dtype=np.float64)[order]) \
             if len(order) else np.zeros(0)
 
-    def __call__(self, log_ns):
+    def __call__(self, log_ns: ArrayLike) -> np.ndarray:
         """Sim time in ns of log time(s) ``log_ns`` (float)."""
         if len(self.log) < 2:
             return np.asarray(log_ns, dtype=np.float64)
@@ -99,9 +105,9 @@ class Series:
     """Messages of one topic: sim times (s since the run start) and decoded messages."""
 
     t: np.ndarray
-    msgs: list
+    msgs: list[Any]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.msgs)
 
 
@@ -110,18 +116,18 @@ class RunData:
     """A bag's suite topics, decoded, on one sim-time axis (s from the first message)."""
 
     bag: str
-    series: dict
-    notes: list
-    mission: dict | None
-    vehicle: object | None
+    series: dict[str, Series]
+    notes: list[str]
+    mission: dict[Any, Any] | None
+    vehicle: "Vehicle | None"
     t0_ns: float = 0.0
     namespace: str = ''
 
-    def topic(self, key):
+    def topic(self, key: str) -> str:
         """Full name in this bag of the topic of ``key`` (see TOPICS)."""
         return names.resolve(TOPICS[key], self.namespace)
 
-    def has(self, key):
+    def has(self, key: str) -> bool:
         """True when the bag had messages on the topic of ``key`` (see TOPICS)."""
         return key in self.series and len(self.series[key]) > 0
 
@@ -135,7 +141,8 @@ def _latched(info):
         return False
 
 
-def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
+def load_run(path: str | Path | Sequence[str | Path], vehicle_file: str | Path | None = None,
+             mission_file: str | Path | None = None, namespace: str | None = None) -> RunData:
     """Read a run into :class:`RunData`; BagError / ReportError for unusable input.
 
     ``path`` is a bag, a run folder (every segment of its recording) or a list of
@@ -156,7 +163,7 @@ def load_run(path, vehicle_file=None, mission_file=None, namespace=None):
     full = {key: names.resolve(rel, ns) for key, rel in TOPICS.items()}
     keys = {topic: key for key, topic in full.items()
             if any(topic in b.topics and b.topics[topic].count > 0 for b in bags)}
-    raw = {key: [] for key in keys.values()}
+    raw: dict[str, list[tuple[int, Any]]] = {key: [] for key in keys.values()}
     overlap = Overlap(window=float('inf'))
     dropped = 0
     for i, b in enumerate(bags):
@@ -255,7 +262,7 @@ def _load_vehicle(bag, vehicle_file, notes):
             return None
 
 
-def joint_table(series, suffix, attr):
+def joint_table(series: Series, suffix: str, attr: str) -> tuple[list[str], np.ndarray]:
     """(thruster names, (K, N) array) of ``attr`` for joints ``<thruster>_<suffix>``.
 
     A joint missing from a message gives NaN at that sample.

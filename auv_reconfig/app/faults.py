@@ -26,9 +26,9 @@ from auv_reconfig.app.common import (
     run_command,
 )
 from auv_reconfig.core.mission import load_mission
-from auv_reconfig.core.optimizer import OptimizerSettings
 from auv_reconfig.core.plan import default_plan_path, load_plan
 from auv_reconfig.core.recovery import STRATEGIES, healthy_reference, recovery_table
+from auv_reconfig.core.settings import OptimizerSettings
 
 HEAVY = REPO / "config" / "missions" / "tidal_turbine_heavy.yaml"
 LABELS = {"none": "no reaction", "reallocate": "re-allocation",

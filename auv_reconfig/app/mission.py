@@ -42,8 +42,9 @@ from pathlib import Path
 from auv_reconfig.app import suite
 from auv_reconfig.app.common import Parser, UsageError
 from auv_reconfig.app.cpu import LOOP_NODES, CpuMeter
+from auv_reconfig.core import defaults
 from auv_reconfig.core.files import write_atomic
-from auv_reconfig.ros import names
+from auv_reconfig.graph import names
 
 NODES = tuple(n.name for n in suite.SUITE if n.name != names.RECORDER and not n.on_request)
 RECORDER = names.RECORDER
@@ -273,13 +274,15 @@ def parse_args(argv):
     """Command-line options of ``auv-reconfig mission``; UsageError (one line) if bad."""
     ap = Parser(prog='auv-reconfig mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default=None, help='mission YAML (default: the installed '
-                    'config/missions/tidal_turbine.yaml)')
+                    f'{defaults.MISSION})')
     ap.add_argument('--plan', default=None, metavar='FILE', help='the mission plan to fly '
                     '(default: the mission\'s own, written by auv-reconfig plan)')
-    ap.add_argument('--real-time-factor', type=float, default=5.0,
-                    help='sim s per wall s at most; 0 or inf = as fast as possible (default 5)')
-    ap.add_argument('--control-rate', type=float, default=50.0,
-                    help='control and simulation rate, Hz (default 50; 0 = the mission file\'s)')
+    ap.add_argument('--real-time-factor', type=float, default=defaults.REAL_TIME_FACTOR,
+                    help='sim s per wall s at most; 0 or inf = as fast as possible (default '
+                    f'{defaults.REAL_TIME_FACTOR:g})')
+    ap.add_argument('--control-rate', type=float, default=defaults.CONTROL_RATE_HZ,
+                    help='control and simulation rate, Hz (default '
+                    f'{defaults.CONTROL_RATE_HZ:g}; 0 = the mission file\'s)')
     ap.add_argument('--tasks', type=int, default=0, help='fly only the first N tasks (0 = all): '
                     '--tasks 1 tries the suite in about a minute')
     ap.add_argument('--namespace', default=names.DEFAULT_NAMESPACE,
@@ -359,7 +362,7 @@ def prepare(args, prefix, run_dir):
     from auv_reconfig.core.uncertainty import parse_perturbation, simulator_parameters
 
     mission_path = Path(args.mission) if args.mission else (
-        prefix / 'share' / PACKAGE / 'config' / 'missions' / 'tidal_turbine.yaml')
+        prefix / 'share' / PACKAGE / defaults.MISSION)
     mission_path = mission_path.resolve()
     try:
         mission = load_mission(mission_path)
@@ -398,7 +401,7 @@ def check_overrides(overrides):
     """
     import importlib
 
-    from auv_reconfig.ros.params import problem
+    from auv_reconfig.graph.params import problem
 
     for name, values in overrides.items():
         rules = {p.name: p for p in getattr(

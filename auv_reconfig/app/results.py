@@ -63,8 +63,10 @@ from auv_reconfig.core.designs import (
     test_set,
 )
 from auv_reconfig.core.mission import load_mission
-from auv_reconfig.core.optimizer import OptimizerSettings, Scorer, optimize
+from auv_reconfig.core.optimizer import optimize
+from auv_reconfig.core.scoring import Scorer
 from auv_reconfig.core.search import cmaes_search, de_search, random_search
+from auv_reconfig.core.settings import OptimizerSettings
 
 DESIGNS = (
     ("rsm_fixed", "fixed design (the seed's), PD"),

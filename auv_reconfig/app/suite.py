@@ -17,7 +17,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from auv_reconfig.ros import names
+from auv_reconfig.graph import names
 
 PACKAGE = 'auv_reconfig'
 

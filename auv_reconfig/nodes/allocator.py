@@ -28,19 +28,21 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core.allocation import Allocator
 from auv_reconfig.core.faults import FaultDetector, ThrusterHealth
 from auv_reconfig.core.vehicle import load_vehicle
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare, resolve_path
+from auv_reconfig.ros.params import declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import FaultEvent
 
 PARAMS = [
-    Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML (thruster layout, '
+    Param('vehicle_file', defaults.VEHICLE, 'vehicle YAML (thruster layout, '
           'limits, allocation weights)', read_only=True),
     Param('angle_epsilon', 1e-9, 'rad: an angle change above this rebuilds B', lo=0.0,
           hi=0.1),

@@ -1,7 +1,7 @@
 """live: the suite's topics on a Foxglove WebSocket server, for a live 3-D view and plots.
 
 Subscribes generically (``raw=True``: the serialized CDR bytes, never decoded) to
-every suite topic (``ros.names.TOPIC_TYPES``, relative names resolved in this
+every suite topic (``graph.names.TOPIC_TYPES``, relative names resolved in this
 node's namespace) and relays each message as it arrives to the Foxglove
 WebSocket server of ``live.server`` (protocol v1: ``foxglove.websocket.v1``, and
 ``foxglove.sdk.v1``) on ``host:port``: one channel per topic, message encoding
@@ -22,12 +22,13 @@ import time
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.live.server import ChannelSpec, FoxgloveServer
 from auv_reconfig.recording.msgdefs import full_definition, normalize_type
 from auv_reconfig.recording.rosqos import message_class
-from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare
+from auv_reconfig.ros.params import declare
 from auv_reconfig.ros.runner import entry, run
 
 # Volatile reliable matches every publisher of the suite (latched ones too); the

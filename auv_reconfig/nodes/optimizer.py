@@ -15,9 +15,9 @@ leaves.
 
 Requests: the task (or the rest of one: ``task.start_time``, ``start_state``),
 the configuration flying now, the budget and the robust settings — a 0 in
-population, generations, deadline, ensemble or beta means this node's
-parameter of that name (``deadline`` 0: ``max_deadline``; no search runs
-longer than ``max_deadline``) — and the known thruster health (a stuck or dead
+population, generations, ensemble or beta means this node's parameter of that
+name, a deadline of 0 none of the request's own (so ``max_deadline``, the cap of
+every search, is its deadline) — and the known thruster health (a stuck or dead
 thruster's genes are held and every candidate is flown with that health). A
 request is validated before any work (task fields through the mission loader's
 rules, thruster count and angle bounds of ``current`` against this node's
@@ -50,6 +50,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from std_srvs.srv import Trigger
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core import optimizer as core_optimizer
 from auv_reconfig.core.refinement import refine
 from auv_reconfig.core.settings import (
@@ -62,10 +63,11 @@ from auv_reconfig.core.settings import (
 )
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.vehicle import load_vehicle
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare, resolve_path
+from auv_reconfig.ros.params import declare, resolve_path
 from auv_reconfig.ros.qos import STATUS_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import (
@@ -88,7 +90,7 @@ def _limits(name):
 
 
 PARAMS = [
-    Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML the GA simulates',
+    Param('vehicle_file', defaults.VEHICLE, 'vehicle YAML the GA simulates',
           read_only=True),
     Param('threads', 2, 'numba threads for the batched rollout (0: all cores); the search '
           'runs at the lower priority set by nice, so the loop keeps its rate', lo=0, hi=256),
@@ -98,11 +100,13 @@ PARAMS = [
                                                                             ALGORITHMS)),
     Param('w_track', 1.0, 'weight of the tracking objective', lo=0.0, hi=1e6),
     Param('w_energy', 0.5, 'weight of the energy objective', lo=0.0, hi=1e6),
-    Param('population', 64, 'GA population when a request says 0', **_limits('population')),
-    Param('generations', 40, 'GA generations when a request says 0',
+    Param('population', defaults.POPULATION, 'GA population when a request says 0',
+          **_limits('population')),
+    Param('generations', defaults.GENERATIONS, 'GA generations when a request says 0',
           **_limits('generations')),
-    Param('max_deadline', 30.0, 'wall s a search may take at most; a request with deadline '
-          '0 gets this', lo=0.1, hi=BUDGET_LIMITS['deadline'][2]),
+    Param('max_deadline', 30.0, 'wall s any search may take at most: the cap of every '
+          'request, and so the deadline of one with none (0)', lo=0.1,
+          hi=BUDGET_LIMITS['deadline'][2]),
     Param('ensemble', 8, 'truth plants each candidate is flown on when a request says 0 '
           '(1: the nominal model alone)', **_limits('ensemble')),
     Param('beta', 1.0, 'weight of the worst member in J = mean + beta * worst when a request '

@@ -28,19 +28,19 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from auv_reconfig.core.files import YAML_LIMIT, FileRefused, read_bytes
 from auv_reconfig.core.schema import load_yaml
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.recording import BagError, BagWriteError, BagWriter
 from auv_reconfig.recording.msgdefs import normalize_type
 from auv_reconfig.recording.overlap import Overlap
 from auv_reconfig.recording.rosqos import message_class, profile_to_dict
-from auv_reconfig.ros import names
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import undeclared_overrides
+from auv_reconfig.ros.params import declare
 from auv_reconfig.ros.qos import LATCHED_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import RecorderStatus
@@ -96,6 +96,36 @@ def adapted_qos(offered, depth):
                       durability=durability)
 
 
+def _topic_entries(entries):
+    """Why the ``topics`` entries are not acceptable (the first bad one), or None."""
+    for item in entries:
+        try:
+            parse_topic_entry(item)
+        except ValueError as exc:
+            return str(exc)
+    return None
+
+
+PARAMS = [
+    Param('output', '', "bag directory to create; '' = runs/<UTC timestamp>/bag",
+          read_only=True),
+    Param('topics', list(SUITE_TOPICS), "'name' or 'name:pkg/msg/Type' entries; relative "
+          'names are resolved in the recorder namespace', check=_topic_entries, read_only=True),
+    Param('record_all', False, 'also record every topic discovered (may change live)'),
+    Param('discovery_period', 0.2, 'graph polling period, s', lo=0.01, hi=60.0,
+          read_only=True),
+    Param('queue_depth', 1000, 'subscription history depth, messages', lo=1, hi=1_000_000,
+          read_only=True),
+    Param('chunk_size', 256 * 1024, 'uncompressed bytes per MCAP chunk: the most a kill -9 '
+          'loses', lo=1024, hi=1 << 30, read_only=True),
+    Param('flush_interval', 1.0, 'close a chunk at least this often, s', lo=0.01, hi=3600.0,
+          read_only=True),
+    Param('fsync', True, 'fsync after each chunk', read_only=True),
+    Param('mission_file', '', 'mission YAML to store in the bag', read_only=True),
+    Param('vehicle_file', '', "vehicle YAML to store; '' = the mission's", read_only=True),
+]
+
+
 class Recorder(SuiteNode):
     """Records topics into one bag directory until shut down."""
 
@@ -103,41 +133,16 @@ class Recorder(SuiteNode):
         # Wall time, like rosbag2's recorder: log times are receive times, and its timers
         # must run whether or not anything publishes /clock.
         super().__init__(names.RECORDER, sim_time=False, **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter('output', '', d(description='bag directory to create; '
-                                                 "'' = runs/<UTC timestamp>/bag"))
-        self.declare_parameter('topics', list(SUITE_TOPICS),
-                               d(description="'name' or 'name:pkg/msg/Type' entries; "
-                                 'relative names are resolved in the recorder namespace'))
-        self.declare_parameter('record_all', False,
-                               d(description='also record every topic discovered'))
-        self.declare_parameter('discovery_period', 0.2,
-                               d(description='graph polling period, s'))
-        self.declare_parameter('queue_depth', 1000,
-                               d(description='subscription history depth, messages'))
-        self.declare_parameter('chunk_size', 256 * 1024,
-                               d(description='uncompressed bytes per MCAP chunk'))
-        self.declare_parameter('flush_interval', 1.0,
-                               d(description='close a chunk at least this often, s'))
-        self.declare_parameter('fsync', True, d(description='fsync after each chunk'))
-        self.declare_parameter('mission_file', '', d(description='mission YAML to store'))
-        self.declare_parameter('vehicle_file', '',
-                               d(description="vehicle YAML to store; '' = the mission's"))
-        why = undeclared_overrides(self)  # before a bag directory is made
-        if why:
-            raise ValueError(why)
-        p = self.get_parameter
-        self._depth = int(p('queue_depth').value)
-        if self._depth < 1:
-            raise ValueError(f'queue_depth must be >= 1, got {self._depth}')
-        self._record_all = bool(p('record_all').value)
+        p = declare(self, PARAMS, on_change=self._on_change)  # before a bag directory is made
+        self._depth = int(p['queue_depth'])
+        self._record_all = bool(p['record_all'])
         self._wanted = {}
-        for item in p('topics').value or []:
+        for item in p['topics'] or []:
             name, type_name = parse_topic_entry(item)
             self._wanted[self.resolve_topic_name(name)] = type_name
-        output = str(p('output').value) or default_output()
-        mission = str(p('mission_file').value)
-        vehicle = str(p('vehicle_file').value) or (resolve_vehicle(mission) if mission else '')
+        output = str(p['output']) or default_output()
+        mission = str(p['mission_file'])
+        vehicle = str(p['vehicle_file']) or (resolve_vehicle(mission) if mission else '')
         files = {}
         for key, path in (('mission', mission), ('vehicle', vehicle)):
             if path:
@@ -147,9 +152,9 @@ class Recorder(SuiteNode):
                 except FileRefused as exc:
                     raise ValueError(f'{key}_file: {exc}') from None
         custom = {f'{k}_file': v[0] for k, v in files.items()}
-        self.bag = BagWriter(output, chunk_size=int(p('chunk_size').value),
-                             flush_interval=float(p('flush_interval').value),
-                             fsync=bool(p('fsync').value), custom_data=custom)
+        self.bag = BagWriter(output, chunk_size=int(p['chunk_size']),
+                             flush_interval=float(p['flush_interval']),
+                             fsync=bool(p['fsync']), custom_data=custom)
         for key, (_path, data) in files.items():
             self.bag.add_attachment(f'{key}.yaml', data, 'application/yaml')
         if files:
@@ -162,7 +167,7 @@ class Recorder(SuiteNode):
         for name, type_name in self._wanted.items():
             if type_name is not None:
                 self._subscribe(name, type_name, [])
-        period = float(p('discovery_period').value)
+        period = float(p['discovery_period'])
         self._status = None  # the last RecorderStatus contents published
         # Its own status is about the record, not part of it: not recorded, not counted.
         self._counting = False
@@ -171,10 +176,15 @@ class Recorder(SuiteNode):
         self._counting = True
         self.create_timer(period, self._discover)
         self.exit_code = None
-        self.create_timer(min(0.25, float(p('flush_interval').value) / 2), self._poll)
+        self.create_timer(min(0.25, float(p['flush_interval']) / 2), self._poll)
         self.get_logger().info(f'recording {len(self._wanted)} topics'
                                f'{" and all discovered" if self._record_all else ""} '
                                f'into {self.bag.path}')
+
+    def _on_change(self, new):
+        if 'record_all' in new:
+            self._record_all = bool(new['record_all'])
+            self.get_logger().info(f"record_all: {self._record_all}")
 
     def _subscribe(self, name, type_name, offered):
         """(Re)subscribe ``name`` with the QoS its publishers need.

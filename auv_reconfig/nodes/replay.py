@@ -23,10 +23,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from auv_reconfig.graph import names
 from auv_reconfig.recording import BagError, BagReader
 from auv_reconfig.recording.qos import load_profiles
 from auv_reconfig.recording.rosqos import dict_to_profile, message_class
-from auv_reconfig.ros import names
 from auv_reconfig.ros.runner import entry, install_stop_handlers
 
 OWN_HELP = True  # --help is its argparse's (runner.entry does not answer it)

@@ -51,6 +51,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import parse_fault
 from auv_reconfig.core.files import write_atomic
@@ -61,10 +62,12 @@ from auv_reconfig.core.rollout import initial_state
 from auv_reconfig.core.scene import Trail, body_quaternion, thruster_frames, vehicle_shapes
 from auv_reconfig.core.uncertainty import Perturbation, drawn_truth
 from auv_reconfig.core.vehicle import load_vehicle
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import markers, names
+from auv_reconfig.ros import markers
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare, resolve_path
+from auv_reconfig.ros.params import declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS, VISUAL_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import FaultEvent, MissionStatus, RecorderStatus
@@ -82,9 +85,9 @@ CATCH_UP = 10.0  # wall s: a loop that fell behind by less catches up (the RTF i
 TRUTH_FACTORS = ('truth_added_mass', 'truth_linear_damping', 'truth_quadratic_damping')
 
 PARAMS = [
-    Param('vehicle_file', 'config/vehicles/rsm.yaml', 'vehicle YAML (absolute, or relative to '
+    Param('vehicle_file', defaults.VEHICLE, 'vehicle YAML (absolute, or relative to '
           'the cwd or the package share dir)', read_only=True),
-    Param('mission_file', 'config/missions/tidal_turbine.yaml', 'mission YAML: start with the '
+    Param('mission_file', defaults.MISSION, 'mission YAML: start with the '
           'initial configuration\'s tracking point on the first task start pose (empty: at '
           'initial_pose)', read_only=True),
     Param('initial_pose', [0.0, 0.0, 3.0, 0.0, 0.0, 0.0], 'initial eta (x, y, z m NED; roll, '

@@ -58,6 +58,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from auv_reconfig.core import defaults
 from auv_reconfig.core.configuration import resolve_configuration
 from auv_reconfig.core.faults import ThrusterHealth, check_schedule, parse_fault_spec
 from auv_reconfig.core.files import write_atomic
@@ -78,10 +79,12 @@ from auv_reconfig.core.policy import (
     mission_tasks,
 )
 from auv_reconfig.core.scene import TEXT_COLOR, Shape, mission_shapes, tracking_shapes
+from auv_reconfig.graph import names
+from auv_reconfig.graph.params import Param
 from auv_reconfig.ros import conversions as cv
-from auv_reconfig.ros import markers, names
+from auv_reconfig.ros import markers
 from auv_reconfig.ros.node import SuiteNode
-from auv_reconfig.ros.params import Param, declare, resolve_path
+from auv_reconfig.ros.params import declare, resolve_path
 from auv_reconfig.ros.qos import LATCHED_QOS, LOOP_QOS, STATUS_QOS, VISUAL_QOS
 from auv_reconfig.ros.runner import entry, run
 from auv_reconfig_interfaces.msg import (
@@ -109,7 +112,7 @@ def _node_name(value):
 
 
 PARAMS = [
-    Param('mission_file', 'config/missions/tidal_turbine.yaml', 'mission YAML (absolute, or '
+    Param('mission_file', defaults.MISSION, 'mission YAML (absolute, or '
           'relative to the cwd or the package share dir)', read_only=True),
     Param('vehicle_file', '', 'vehicle YAML instead of the mission\'s (empty: the mission\'s)',
           read_only=True),
@@ -118,8 +121,9 @@ PARAMS = [
     Param('initial_configuration', '', 'configuration flown before the first task\'s is '
           'applied: a name in the vehicle file, a configuration YAML, or empty for the '
           'baseline', read_only=True),
-    Param('control_rate_hz', 50.0, 'control rate of every task, Hz (0: the mission file\'s); '
-          'must match the simulator\'s 1/dt', lo=0.0, hi=1000.0, read_only=True),
+    Param('control_rate_hz', defaults.CONTROL_RATE_HZ, 'control rate of every task, Hz (0: '
+          'the mission file\'s); must match the simulator\'s 1/dt', lo=0.0, hi=1000.0,
+          read_only=True),
     Param('task_count', 0, 'run only the first N tasks (0: all)', lo=0, hi=1000,
           read_only=True),
     Param('lookahead', True, 'refine the next task\'s planned configuration while one flies '

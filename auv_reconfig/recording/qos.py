@@ -7,6 +7,9 @@ as a YAML string under ``offered_qos_profiles``. This module only deals with the
 dicts; converting to and from ``rclpy.qos.QoSProfile`` is in :mod:`.rosqos`.
 """
 
+from collections.abc import Iterable, Mapping
+from typing import Any
+
 import yaml
 
 HISTORY = ('system_default', 'keep_last', 'keep_all', 'unknown')
@@ -20,7 +23,7 @@ INFINITE = {'sec': 2147483647, 'nsec': 4294967295}
 _INFINITE_NS = 2**63 - 1
 
 
-def duration_dict(nanoseconds):
+def duration_dict(nanoseconds: int) -> dict[str, int]:
     """``{sec, nsec}`` of a duration in ns; rmw's infinite maps to rosbag2's infinite."""
     ns = int(nanoseconds)
     if ns >= _INFINITE_NS:
@@ -28,7 +31,7 @@ def duration_dict(nanoseconds):
     return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
 
-def duration_ns(value):
+def duration_ns(value: Mapping[str, int]) -> int:
     """Nanoseconds of a ``{sec, nsec}`` mapping (rosbag2's infinite -> 2**63 - 1)."""
     sec, nsec = int(value['sec']), int(value['nsec'])
     if sec == INFINITE['sec'] and nsec == INFINITE['nsec']:
@@ -36,8 +39,9 @@ def duration_ns(value):
     return sec * 1_000_000_000 + nsec
 
 
-def profile(history='keep_last', depth=10, reliability='reliable', durability='volatile',
-            liveliness='automatic', deadline_ns=0, lifespan_ns=0, lease_ns=0):
+def profile(history: str = 'keep_last', depth: int = 10, reliability: str = 'reliable',
+            durability: str = 'volatile', liveliness: str = 'automatic', deadline_ns: int = 0,
+            lifespan_ns: int = 0, lease_ns: int = 0) -> dict[str, Any]:
     """One QoS profile dict in rosbag2's v9 form; policy names are checked."""
     for value, allowed, field in ((history, HISTORY, 'history'),
                                   (reliability, RELIABILITY, 'reliability'),
@@ -58,7 +62,7 @@ def profile(history='keep_last', depth=10, reliability='reliable', durability='v
     }
 
 
-def dump_profiles(profiles):
+def dump_profiles(profiles: Iterable[Mapping[str, Any]]) -> str:
     """YAML text of a list of profile dicts ('' for none, as rosbag2 writes)."""
     profiles = list(profiles)
     if not profiles:
@@ -74,7 +78,7 @@ def _policy(value, names):
     return value if value in names else 'unknown'
 
 
-def load_profiles(text):
+def load_profiles(text: str | list[Any]) -> list[dict[str, Any]]:
     """Profile dicts from a YAML string or list (either rosbag2 form); [] if empty."""
     if not text:
         return []

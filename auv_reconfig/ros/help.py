@@ -2,14 +2,10 @@
 
 A node answers ``--help`` (or ``-h``) before ``--ros-args`` by printing this and
 exiting 0 without starting (``runner.entry``). The parameters come from the
-node module's ``PARAMS`` table (``ros.params.Param``: the very rows the node
-declares), or, for a node that declares its parameters one by one, from its
-``config/<node>.yaml`` (the defaults file, whose comments describe them). Pure
-Python: nothing here imports rclpy.
+node module's ``PARAMS`` table (``Param`` rows: the very rows the node
+declares). Pure Python: nothing here imports rclpy.
 """
 
-import re
-from pathlib import Path
 
 HELP_FLAGS = ('-h', '--help')
 PACKAGE = 'auv_reconfig'
@@ -91,25 +87,6 @@ def params_help(name, doc, params):
     return '\n'.join(out)
 
 
-_YAML_ROW = re.compile(r'^\s{4}([A-Za-z_][A-Za-z0-9_]*):\s*([^#]*?)\s*(?:#\s*(.*))?$')
-
-
-def yaml_help(name, doc, yaml_path):
-    """The help text of a node whose defaults file ``yaml_path`` lists its parameters."""
-    out = [_usage(name), '', _summary(doc), '', f'parameters (defaults: config/{name}.yaml):']
-    text = Path(yaml_path).read_text() if yaml_path and Path(yaml_path).is_file() else ''
-    rows = 0
-    for line in text.splitlines():
-        m = _YAML_ROW.match(line)
-        if m and m.group(1) not in ('ros__parameters', 'use_sim_time'):
-            rows += 1
-            out.append(f'  {m.group(1)} = {m.group(2)}')
-            if m.group(3):
-                out.append(_wrap(m.group(3)))
-    if not rows:
-        out.append('  (see the node\'s module documentation)')
-    out += _common()
-    return '\n'.join(out)
 
 
 def _common():

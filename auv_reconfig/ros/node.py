@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from auv_reconfig.core.files import write_atomic
-from auv_reconfig.ros.params import name_undeclared
+from auv_reconfig.ros.params import name_undeclared, overrides
 
 ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
 
@@ -59,7 +59,7 @@ class SuiteNode(Node):
     def __init__(self, name, sim_time=True, **kwargs):
         self.published = Counter()
         super().__init__(name, **kwargs)  # (its own /parameter_events publisher is not counted)
-        if 'use_sim_time' not in self._parameter_overrides and sim_time != self.get_parameter(
+        if 'use_sim_time' not in overrides(self) and sim_time != self.get_parameter(
                 'use_sim_time').value:
             self.set_parameters([Parameter('use_sim_time', value=sim_time)])
         self.declare_parameter('counts_file', '', ParameterDescriptor(

@@ -1,20 +1,18 @@
-"""Node parameters: declaration with descriptors, validation with reasons, path lookup.
+"""Node parameters on a ROS node: declaration with descriptors, live checks, path lookup.
 
-Each node lists its parameters once as ``Param`` rows (name, default, description,
-range or check). ``declare`` declares them with a ``ParameterDescriptor``
-(FloatingPointRange / IntegerRange for scalars), checks the start values with
-the same rules as live changes (a bad override fails start-up with one line),
-and installs an ``add_on_set_parameters_callback`` that refuses a bad value
-with a reason. Defaults live in ``config/<node>.yaml``; the code defaults here
-are only what a bare ``ros2 run`` without the file gets, and they match.
+Each node lists its parameters once as ``graph.params.Param`` rows (name,
+default, description, range or check). ``declare`` declares them with a
+``ParameterDescriptor`` (FloatingPointRange / IntegerRange for scalars), checks
+the start values with the same rules as live changes (a bad override fails
+start-up with one line), and installs an ``add_on_set_parameters_callback`` that
+refuses a bad value with a reason. The rows' defaults are what a bare ``ros2 run``
+gets; ``config/<node>.yaml`` restates them (a test holds them equal) except the
+suite-wide ones of ``core.defaults``.
 """
 
-import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -23,26 +21,9 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import ParameterException, ParameterNotDeclaredException
 
+from auv_reconfig.graph.params import Param, problem
+
 PACKAGE = 'auv_reconfig'
-
-
-@dataclass(frozen=True)
-class Param:
-    """One parameter: ``lo``/``hi`` bound scalars and every element of an array.
-
-    ``size`` fixes an array's length; ``check`` is an extra rule returning an error
-    text or None; ``read_only`` parameters cannot change after start-up.
-    """
-
-    name: str
-    default: object
-    description: str
-    lo: float = None
-    hi: float = None
-    size: int = None
-    check: object = None
-    read_only: bool = False
-    allow_inf: bool = False
 
 
 def descriptor(p: Param):
@@ -61,41 +42,6 @@ def descriptor(p: Param):
             from_value=float(p.lo if p.lo is not None else -1e308),
             to_value=float(p.hi if p.hi is not None else 1e308), step=0.0)]
     return d
-
-
-def problem(p: Param, value):
-    """Why ``value`` is not acceptable for ``p`` (one line), or None."""
-    if isinstance(p.default, (list, tuple)) and p.default and isinstance(p.default[0], str):
-        pass  # a list of strings: its rule, if any, is the check
-    elif isinstance(p.default, (list, tuple)):
-        arr = np.asarray(value, dtype=float) if len(value) else np.zeros(0)
-        if p.size is not None and arr.size != p.size:
-            return f'{p.name}: needs {p.size} numbers, got {list(value)}'
-        if not np.all(np.isfinite(arr)):
-            return f'{p.name}: must be finite, got {list(value)}'
-        if p.lo is not None and np.any(arr < p.lo):
-            return f'{p.name}: every element must be >= {p.lo}, got {list(value)}'
-        if p.hi is not None and np.any(arr > p.hi):
-            return f'{p.name}: every element must be <= {p.hi}, got {list(value)}'
-    elif isinstance(p.default, float) and not isinstance(value, bool):
-        v = float(value)
-        if math.isnan(v) or (math.isinf(v) and not p.allow_inf):
-            return f'{p.name}: must be finite, got {value}'
-        if p.lo is not None and v < p.lo:
-            return f'{p.name}: must be >= {p.lo}, got {value}'
-        if p.hi is not None and v > p.hi:
-            return f'{p.name}: must be <= {p.hi}, got {value}'
-    elif isinstance(p.default, int) and not isinstance(p.default, bool):
-        if p.lo is not None and value < p.lo:
-            return f'{p.name}: must be >= {p.lo}, got {value}'
-        if p.hi is not None and value > p.hi:
-            return f'{p.name}: must be <= {p.hi}, got {value}'
-    if p.check is not None:
-        why = p.check(value)
-        if why and not why.startswith(f'{p.name}:'):
-            why = f'{p.name}: {why}'
-        return why
-    return None
 
 
 def declare(node, params, on_change=None, check=None):
@@ -165,13 +111,28 @@ def undeclared_overrides(node):
     (a node declares its parameters there) and, for any node, by ``runner.run``
     once the node is built.
     """
-    unknown = sorted(name for name in node._parameter_overrides
+    given = overrides(node)
+    unknown = sorted(name for name in given
                      if not node.has_parameter(name) and not name.startswith('qos_overrides.'))
     if not unknown:
         return None
-    values = ', '.join(f'{n}:={node._parameter_overrides[n].value!r}' for n in unknown)
+    values = ', '.join(f'{n}:={given[n].value!r}' for n in unknown)
     return (f'{values}: not a parameter of node {node.get_fully_qualified_name()} (its '
-            f'parameters: {", ".join(sorted(node._parameters))})')
+            f'parameters: {", ".join(declared(node))})')
+
+
+def overrides(node):
+    """{name: Parameter} given to ``node`` at start-up (``-p``, ``--params-file``).
+
+    rclpy (Jazzy) keeps them only in the node's ``_parameter_overrides``, with no
+    public accessor: this is the package's one read of it.
+    """
+    return dict(getattr(node, '_parameter_overrides', {}))
+
+
+def declared(node):
+    """The names of ``node``'s declared parameters, sorted (rclpy's public listing)."""
+    return sorted(node.list_parameters([], 0).names)  # depth 0: every level
 
 
 def name_undeclared(node):
@@ -184,12 +145,13 @@ def name_undeclared(node):
     def check_undeclared(parameter_list):
         unknown = [p.name for p in parameter_list if not node.has_parameter(p.name)]
         if unknown:
-            known = ', '.join(sorted(node._parameters))
             raise ParameterNotDeclaredException(
-                f'{unknown} on node {node.get_name()} (its parameters: {known})')
+                f'{unknown} on node {node.get_name()} (its parameters: '
+                f'{", ".join(declared(node))})')
+        return parameter_list
 
-    if hasattr(node, '_check_undeclared_parameters'):
-        node._check_undeclared_parameters = check_undeclared
+    # A pre-set callback runs before rclpy's own check of undeclared names (public API).
+    node.add_pre_set_parameters_callback(check_undeclared)
 
 
 def share_dir():

@@ -132,15 +132,12 @@ def node_help(main):
     from pathlib import Path
 
     from auv_reconfig.ros import help as node_help_text
-    from auv_reconfig.ros.params import share_dir
 
     module = sys.modules.get(main.__module__)
     if module is None or getattr(module, 'OWN_HELP', False):
         return None
     name = Path(module.__file__).stem
-    if hasattr(module, 'PARAMS'):
-        return node_help_text.params_help(name, module.__doc__, module.PARAMS)
-    return node_help_text.yaml_help(name, module.__doc__, share_dir() / 'config' / f'{name}.yaml')
+    return node_help_text.params_help(name, module.__doc__, getattr(module, 'PARAMS', ()))
 
 
 def entry(main):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_reconfig.analysis.rundata import joint_table
+from auv_reconfig.analysis.rundata import RunData, joint_table
 from auv_reconfig.core.math3d import Rzyx
 from auv_reconfig.core.scene import (
     HEALTH_COLORS,
@@ -69,7 +69,7 @@ def _health_track(run, names):
 class MissionFrames:
     """The per-frame data of a run: pose, angles, thrusts, health, task label."""
 
-    def __init__(self, run, frames=FRAMES):
+    def __init__(self, run: RunData, frames: int = FRAMES):
         if not run.has('odom') or not run.has('state') or run.vehicle is None:
             raise ValueError('animation: needs odom, thruster_state and the vehicle file')
         o = run.series['odom']
@@ -96,7 +96,7 @@ class MissionFrames:
         t0, t1 = float(self.t_odom[0]), float(self.t_odom[-1])
         self.times = np.linspace(t0, t1, max(2, int(frames)))
 
-    def states(self, t):
+    def states(self, t: float) -> list[str]:
         """Health state per thruster at sim time ``t``."""
         out = ['ok'] * len(self.names)
         for tf, i, state in self.health:
@@ -104,7 +104,7 @@ class MissionFrames:
                 out[i] = state
         return out
 
-    def label(self, t):
+    def label(self, t: float) -> str:
         """Title line: task, its state and time, and the mission time."""
         if self.status is None:
             return f't = {t:6.1f} s'
@@ -122,7 +122,8 @@ def _ellipse_lines(a, b, c, n=40):
             np.column_stack([zero, b * cu, c * su])]
 
 
-def render(run, out, frames=FRAMES, still=None, dpi=72, k=ARROWS_M_PER_N):
+def render(run: RunData, out: str | Path, frames: int = FRAMES, still: str | Path | None = None,
+           dpi: int = 72, k: float = ARROWS_M_PER_N) -> Path:
     """Write the animation of ``run`` (``analysis.rundata.RunData``) as a GIF; its path.
 
     ``still``: a PNG path for one frame (the middle of the run's second task, or of
@@ -144,6 +145,7 @@ def render(run, out, frames=FRAMES, still=None, dpi=72, k=ARROWS_M_PER_N):
 
     data = MissionFrames(run, frames)
     vehicle = run.vehicle
+    assert vehicle is not None  # MissionFrames refuses a run without it
     fig = plt.figure(figsize=(10.0, 5.0), dpi=dpi)
     ax_m = fig.add_subplot(1, 2, 1, projection='3d')
     ax_v = fig.add_subplot(1, 2, 2, projection='3d')
@@ -233,7 +235,8 @@ def render(run, out, frames=FRAMES, still=None, dpi=72, k=ARROWS_M_PER_N):
 
     canvas = fig.canvas
     canvas.draw()  # everything that does not move, once
-    background = canvas.copy_from_bbox(fig.bbox)
+    # The Agg canvas (matplotlib.use('Agg') above); the stubs know only FigureCanvasBase.
+    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
 
     def frame(j):
         draw(j)

@@ -16,10 +16,12 @@ A topic the bag lacks leaves its figure out with a note; it is not an error.
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from auv_reconfig.analysis.rundata import joint_table
+from auv_reconfig.analysis.rundata import RunData, joint_table
 
 
 @dataclass
@@ -32,7 +34,7 @@ class Segment:
     end: float
 
 
-def task_segments(run):
+def task_segments(run: RunData) -> list[Segment]:
     """Running spans of each task from /auv/mission_status (the whole run if absent)."""
     if not run.has('status'):
         ends = [float(s.t[-1]) for s in run.series.values() if len(s)]
@@ -64,7 +66,7 @@ def _in(t, seg):
     return (t >= seg.start) & (t <= seg.end)
 
 
-def time_weighted_rms(t, e):
+def time_weighted_rms(t: ArrayLike, e: ArrayLike) -> float:
     """RMS of a sampled signal, trapezoidal in time; the plain RMS for one sample."""
     t, e = np.asarray(t, float), np.asarray(e, float)
     if len(e) == 0:
@@ -74,7 +76,7 @@ def time_weighted_rms(t, e):
     return float(np.sqrt(np.trapezoid(e**2, t) / (t[-1] - t[0])))
 
 
-def hold_fraction(t, flag, start, end):
+def hold_fraction(t: ArrayLike, flag: ArrayLike, start: float, end: float) -> float:
     """Share of [start, end] during which a sample-and-hold boolean signal is true."""
     if end <= start:
         return math.nan
@@ -91,7 +93,8 @@ def hold_fraction(t, flag, start, end):
     return float(np.sum(widths[np.asarray(values, bool)]) / (end - start))
 
 
-def power_series(run):
+def power_series(run: RunData
+                 ) -> tuple[np.ndarray, list[str], np.ndarray, np.ndarray | None] | None:
     """(t, names, thrust (K, N) N, power (K,) W) from /auv/thruster_state, or None."""
     if not run.has('state'):
         return None
@@ -105,7 +108,7 @@ def power_series(run):
     return s.t, names, thrust, power
 
 
-def tracking_points(run):
+def tracking_points(run: RunData) -> list[tuple[float, np.ndarray]]:
     """[(sim time s, r_tp (3,) m)] of the configurations applied, from /auv/reconfiguration."""
     out = [(0.0, np.zeros(3))]
     if run.has('reconfiguration'):
@@ -126,7 +129,8 @@ def _quat_rot(q):
     ])
 
 
-def odom_vs_reference(run):
+def odom_vs_reference(run: RunData
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """(t, tracking-point position (K,3), reference (K,3), error (K,)) or None.
 
     The reference is held from its last message before each odometry sample.
@@ -134,30 +138,30 @@ def odom_vs_reference(run):
     if not (run.has('odom') and run.has('reference')):
         return None
     o, r = run.series['odom'], run.series['reference']
-    ref_t, ref_p = [], []
+    times, points = [], []
     for t, m in zip(r.t, r.msgs, strict=True):
         if m.points and m.points[0].transforms:
             tr = m.points[0].transforms[0].translation
-            ref_t.append(t)
-            ref_p.append((tr.x, tr.y, tr.z))
-    if not ref_t:
+            times.append(t)
+            points.append((tr.x, tr.y, tr.z))
+    if not times:
         return None
-    ref_t, ref_p = np.asarray(ref_t), np.asarray(ref_p)
+    ref_t, ref_p = np.asarray(times), np.asarray(points)
     tps = tracking_points(run)
     tp_times = np.array([t for t, _ in tps])
-    pos, ref, keep = [], [], []
+    pos_rows, ref_rows, keep = [], [], []
     for k, (t, m) in enumerate(zip(o.t, o.msgs, strict=True)):
         i = np.searchsorted(ref_t, t, side='right') - 1
         if i < 0:
             continue
         p = m.pose.pose.position
         r_tp = tps[int(np.searchsorted(tp_times, t, side='right') - 1)][1]
-        pos.append(np.array([p.x, p.y, p.z]) + _quat_rot(m.pose.pose.orientation) @ r_tp)
-        ref.append(ref_p[i])
+        pos_rows.append(np.array([p.x, p.y, p.z]) + _quat_rot(m.pose.pose.orientation) @ r_tp)
+        ref_rows.append(ref_p[i])
         keep.append(k)
     if not keep:
         return None
-    pos, ref = np.asarray(pos), np.asarray(ref)
+    pos, ref = np.asarray(pos_rows), np.asarray(ref_rows)
     return o.t[keep], pos, ref, np.linalg.norm(pos - ref, axis=1)
 
 
@@ -182,16 +186,17 @@ class Report:
     """Everything the report prints and writes."""
 
     bag: str
-    tasks: list
-    reconfigurations: list = field(default_factory=list)
-    notes: list = field(default_factory=list)
-    plots: list = field(default_factory=list)
-    faults: list = field(default_factory=list)  # injected / detected / cleared, in order
-    animation: str = None  # path of the mission's animation, when written
+    tasks: list[TaskFigures]
+    reconfigurations: list[dict[str, Any]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    plots: list[str] = field(default_factory=list)
+    # injected / detected / cleared, in order
+    faults: list[dict[str, Any]] = field(default_factory=list)
+    animation: str | None = None  # path of the mission's animation, when written
     animation_s: float = 0.0  # wall s it took
 
 
-def compute(run):
+def compute(run: RunData) -> Report:
     """The per-task metrics of a run (:class:`Report` without plots)."""
     segs = task_segments(run)
     tracking = odom_vs_reference(run)
@@ -205,7 +210,7 @@ def compute(run):
         run.notes.append(f'no {run.topic("saturated")}: time saturated not computed')
     if not run.has('reconfiguration'):
         run.notes.append(f'no {run.topic("reconfiguration")}: no reconfiguration latency')
-    events = []
+    events: list[dict[str, Any]] = []
     if run.has('reconfiguration'):
         s = run.series['reconfiguration']
         for t, m in zip(s.t, s.msgs, strict=True):
@@ -230,7 +235,7 @@ def compute(run):
                            'new_tracking_point': [m.new_config.tracking_point.x,
                                                   m.new_config.tracking_point.y,
                                                   m.new_config.tracking_point.z]})
-    faults = []
+    faults: list[dict[str, Any]] = []
     if run.has('faults'):
         s = run.series['faults']
         for t, m in zip(s.t, s.msgs, strict=True):
@@ -251,7 +256,7 @@ def compute(run):
             mask = _in(t, seg)
             tm.tracking_rms_odom = time_weighted_rms(t[mask], err[mask])
         if powers is not None and powers[3] is not None:
-            t, _, _, p = powers
+            t, p = powers[0], powers[3]
             mask = _in(t, seg)
             tm.energy = float(np.trapezoid(p[mask], t[mask])) if mask.sum() > 1 else 0.0
         if run.has('saturated'):
@@ -265,7 +270,7 @@ def compute(run):
     return Report(run.bag, tasks, events, run.notes, faults=faults)
 
 
-def task_segments_quiet(run):
+def task_segments_quiet(run: RunData) -> list[Segment]:
     """task_segments without adding its notes a second time."""
     notes = list(run.notes)
     segs = task_segments(run)

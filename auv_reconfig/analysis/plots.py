@@ -6,12 +6,17 @@ reconfiguration markers, power and energy, and the GA's convergence per answer.
 """
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from auv_reconfig.analysis.metrics import odom_vs_reference, power_series
-from auv_reconfig.analysis.rundata import joint_table
+from auv_reconfig.analysis.metrics import Report, Segment, odom_vs_reference, power_series
+from auv_reconfig.analysis.rundata import RunData, joint_table
+
+if TYPE_CHECKING:  # matplotlib is imported where it is drawn with
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 PLOTS = ('path3d', 'tracking_error', 'thrusts', 'angles', 'energy', 'ga_convergence')
 
@@ -38,7 +43,7 @@ def _finish(fig, out, name, written):
     written.append(str(path))
 
 
-def draw_turbine(ax, turbine):
+def draw_turbine(ax: "Axes3D", turbine: Mapping[str, Any]) -> None:
     """Rotor disk, nacelle and tower of the mission's turbine on a 3D NED axis."""
     hub = np.asarray(turbine.get('hub', (0, 0, 0)), float)
     radius = float(turbine.get('rotor_radius', 0.0))
@@ -59,14 +64,14 @@ def draw_turbine(ax, turbine):
     ax.plot([hub[0], hub[0]], [hub[1], hub[1]], [hub[2], seabed], color='0.4', lw=3)
 
 
-def plot_all(run, report, segs, out):
+def plot_all(run: RunData, report: Report, segs: list[Segment], out: str | Path) -> list[str]:
     """Write the PNG plots into ``out``; returns their paths; notes what is left out."""
     import matplotlib
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    written = []
+    written: list[str] = []
     tracking = odom_vs_reference(run)
     powers = power_series(run)
 
@@ -161,7 +166,7 @@ def plot_all(run, report, segs, out):
 
     # Energy.
     if powers is not None and powers[3] is not None:
-        t, _, _, p = powers
+        t, p = powers[0], powers[3]
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
         ax1.plot(t, p, lw=1.0)
         ax1.set_ylabel('thruster power, W')
@@ -177,7 +182,7 @@ def plot_all(run, report, segs, out):
     # GA convergence.
     if run.has('progress'):
         s = run.series['progress']
-        runs = []
+        runs: list[tuple[str, list[tuple[int, float]]]] = []
         for m in s.msgs:
             if not runs or m.task_name != runs[-1][0] or m.generation <= runs[-1][1][-1][0]:
                 runs.append((m.task_name, []))

@@ -15,13 +15,14 @@ allocator node and the optimiser's rollout both call it.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kernels
 from .kernels import REGULARISATION  # one constant for this and the kernels
-from .thrusters import control_matrix
+from .thrusters import ThrusterSet, control_matrix
 
 
-def allocation_matrices(B, weights):  # noqa: N803
+def allocation_matrices(B: ArrayLike, weights: ArrayLike) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
     """(Pm, H) for one or a batch of B (…, 6, N): Pm = H⁻¹ BᵀW², H = BᵀW²B + λI."""
     B = np.asarray(B, dtype=float)  # noqa: N806
     w2 = np.asarray(weights, dtype=float) ** 2
@@ -51,7 +52,8 @@ class Allocator:
     no thrust and a degraded one is asked for what it can still deliver.
     """
 
-    def __init__(self, thrusters, weights, azimuth, elevation, efficiency=None):
+    def __init__(self, thrusters: ThrusterSet, weights: ArrayLike, azimuth: ArrayLike,
+                 elevation: ArrayLike, efficiency: ArrayLike | None = None):
         self.thrusters = thrusters
         self.weights = np.ascontiguousarray(weights, dtype=float)
         self.u_min = np.ascontiguousarray(thrusters.u_min)
@@ -63,7 +65,7 @@ class Allocator:
                          np.empty(n))
         self.set_angles(azimuth, elevation)
 
-    def set_angles(self, azimuth, elevation):
+    def set_angles(self, azimuth: ArrayLike, elevation: ArrayLike) -> None:
         """Rebuild B(α, β) and its allocation matrices for new thruster angles (rad)."""
         self.azimuth = np.array(azimuth, dtype=float)
         self.elevation = np.array(elevation, dtype=float)
@@ -72,7 +74,7 @@ class Allocator:
         Pm, H = allocation_matrices(self.B, self.weights)  # noqa: N806
         self.Pm, self.H = np.ascontiguousarray(Pm), np.ascontiguousarray(H)
 
-    def set_efficiency(self, efficiency):
+    def set_efficiency(self, efficiency: ArrayLike) -> None:
         """Rebuild for new known thruster efficiencies (N,), 0..1."""
         eff = np.array(efficiency, dtype=float).reshape(-1)
         if eff.shape != (self.thrusters.n,) or not np.all((eff >= 0) & (eff <= 1)):
@@ -81,7 +83,7 @@ class Allocator:
         self.efficiency = eff
         self.set_angles(self.azimuth, self.elevation)
 
-    def solve(self, tau_d):
+    def solve(self, tau_d: ArrayLike) -> AllocationResult:
         """Allocate the desired wrench ``tau_d`` (6,)."""
         tau_d = np.ascontiguousarray(tau_d, dtype=float)
         if tau_d.shape != (6,) or not np.all(np.isfinite(tau_d)):

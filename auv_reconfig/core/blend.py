@@ -7,6 +7,7 @@ applies a configuration, so the commanded wrench stays continuous.
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 class LinearBlend:
@@ -16,19 +17,19 @@ class LinearBlend:
     the value in effect then, so the output is continuous whatever the changes.
     """
 
-    def __init__(self, value, duration):
+    def __init__(self, value: ArrayLike, duration: float):
         self._from = np.array(value, dtype=float)
         self._to = self._from.copy()
         self._t0 = -math.inf
         self.duration = float(duration)
 
-    def set(self, value, now):
+    def set(self, value: ArrayLike, now: float) -> None:
         """Blend to ``value`` starting at time ``now`` s."""
         self._from = self.value(now)
         self._to = np.array(value, dtype=float)
         self._t0 = float(now)
 
-    def value(self, now):
+    def value(self, now: float) -> np.ndarray:
         """Value in effect at time ``now`` s."""
         if self.duration <= 0 or now - self._t0 >= self.duration:
             return self._to.copy()
@@ -36,10 +37,10 @@ class LinearBlend:
         return self._from + s * (self._to - self._from)
 
     @property
-    def target(self):
+    def target(self) -> np.ndarray:
         """The value being blended to."""
         return self._to.copy()
 
-    def settled(self, now):
+    def settled(self, now: float) -> bool:
         """True when the blend has reached its target at ``now``."""
         return self.duration <= 0 or float(now) - self._t0 >= self.duration

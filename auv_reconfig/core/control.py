@@ -20,11 +20,14 @@ the rollout and the controller node run.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .math3d import Rzyx, Smtrx, Tzyx, wrap_angle
+from .vehicle import Vehicle
 
 
-def tracking_point_pose(eta, nu, r_p):
+def tracking_point_pose(eta: np.ndarray, nu: np.ndarray, r_p: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """Pose η_p (6,) and its rate η̇_p (6,) of the body point ``r_p``."""
     R = Rzyx(*eta[3:])  # noqa: N806
     pose = np.r_[eta[:3] + R @ r_p, eta[3:]]
@@ -32,8 +35,10 @@ def tracking_point_pose(eta, nu, r_p):
     return pose, rate
 
 
-def computed_torque(vehicle, eta, nu, eta_d, eta_d_dot, eta_d_ddot, kp, kd, r_p,
-                    v_c=(0.0, 0.0, 0.0), w=None):
+def computed_torque(vehicle: Vehicle, eta: np.ndarray, nu: np.ndarray, eta_d: np.ndarray,
+                    eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray, kp: np.ndarray,
+                    kd: np.ndarray, r_p: np.ndarray, v_c: ArrayLike = (0.0, 0.0, 0.0),
+                    w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Desired body wrench τ_d (6,) and the error e (6,, yaw wrapped).
 
     ``v_c`` is the controller's estimate of the constant NED current: the model

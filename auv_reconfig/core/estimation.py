@@ -20,8 +20,10 @@ it is only flown when it beats the plan on the same plants (``core.policy``).
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .thrusters import control_matrix
+from .vehicle import Vehicle
 
 DOFS = [0, 1, 5]  # surge, sway and yaw carry the horizontal current's drag
 # m/s: offsets below this are not taken (what a settled hold of the shipped mission gives
@@ -30,7 +32,8 @@ DEADBAND = 0.02
 EVERY = 5  # steps between samples (the wrench is a few microseconds of numpy per sample)
 
 
-def current_error(vehicle, eta, nu, tau, planned, iterations=8):
+def current_error(vehicle: Vehicle, eta: ArrayLike, nu: ArrayLike, tau: ArrayLike,
+                  planned: ArrayLike, iterations: int = 8) -> np.ndarray:
     """δc (3,) m/s NED, horizontal: the current ``tau`` (6,) says minus ``planned`` (3,).
 
     ``eta``, ``nu`` (6,) the (mean) state at rest, ``tau`` the (mean) thrust wrench,
@@ -72,7 +75,8 @@ class CurrentEstimator:
     offset.
     """
 
-    def __init__(self, vehicle, window=10.0, limit=0.3, deadband=DEADBAND, min_rest=0.5):
+    def __init__(self, vehicle: Vehicle, window: float = 10.0, limit: float = 0.3,
+                 deadband: float = DEADBAND, min_rest: float = 0.5):
         self.vehicle = vehicle
         self.window = float(window)
         self.limit = float(limit)
@@ -80,17 +84,19 @@ class CurrentEstimator:
         self.min_rest = float(min_rest)  # share of the window the rest must fill
         self.offset = np.zeros(3)
         self.samples = 0  # samples behind the offset (0: never estimated)
-        self._rows = []  # (t, eta, nu, tau) of the current task, at rest
+        # (t, eta, nu, tau) of the current task, at rest
+        self._rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
         self._planned = np.zeros(3)
         self._k = 0
 
-    def start_task(self, planned):
+    def start_task(self, planned: ArrayLike) -> None:
         """A task begins; ``planned`` (3,) is its planned current."""
         self._rows = []
         self._planned = np.asarray(planned, dtype=float)
         self._k = 0
 
-    def add(self, t, eta, nu, thrust, azimuth, elevation, moving=False):
+    def add(self, t: float, eta: ArrayLike, nu: ArrayLike, thrust: ArrayLike, azimuth: ArrayLike,
+            elevation: ArrayLike, moving: bool = False) -> None:
         """Account one step: measured state, thrusts (N,) N and angles (N,) rad.
 
         Only steps where the reference is at rest (``moving`` false) count, one in
@@ -106,7 +112,7 @@ class CurrentEstimator:
         while self._rows and self._rows[-1][0] - self._rows[0][0] > self.window:
             self._rows.pop(0)
 
-    def end_task(self):
+    def end_task(self) -> np.ndarray:
         """Update ``offset`` from the task's last ``window`` s at rest; returns it.
 
         A task with less rest than ``min_rest`` of the window keeps the offset.
@@ -127,6 +133,6 @@ class CurrentEstimator:
         self.samples = len(rows)
         return self.offset
 
-    def estimate(self, planned):
+    def estimate(self, planned: ArrayLike) -> np.ndarray:
         """The current to expect where ``planned`` (3,) m/s NED is the plan's."""
         return np.asarray(planned, dtype=float) + self.offset

@@ -32,9 +32,15 @@ uncertainty, sensor-free thrust feedback), so a healthy run never trips them
 """
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .tasks import Task
+from .thrusters import ThrusterSet
 
 KINDS = ("efficiency", "dead", "stuck", "stuck_at")
 ANGLE_TOLERANCE = math.radians(2.0)  # a servo this far from its target must be moving
@@ -50,7 +56,7 @@ class ThrusterFault:
     azimuth: float = math.nan
     elevation: float = math.nan
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.kind == "efficiency" and not (0.0 <= self.efficiency <= 1.0):
@@ -60,7 +66,7 @@ class ThrusterFault:
             raise ValueError("stuck_at: needs finite azimuth and elevation, got "
                              f"{self.azimuth}, {self.elevation}")
 
-    def describe(self):
+    def describe(self) -> str:
         """One line: 'bow_vertical dead', 'stern_port at 50 % thrust', ..."""
         if self.kind == "dead" or (self.kind == "efficiency" and self.efficiency == 0.0):
             return f"{self.thruster} dead"
@@ -80,15 +86,16 @@ class ThrusterHealth:
     stuck: np.ndarray
     azimuth: np.ndarray
     elevation: np.ndarray
-    faults: tuple = field(default=())
+    faults: tuple[ThrusterFault, ...] = field(default=())
 
     @classmethod
-    def healthy(cls, n):
+    def healthy(cls, n: int) -> "ThrusterHealth":
         """Every thruster at full efficiency, servos free."""
         return cls(np.ones(n), np.zeros(n, dtype=bool), np.full(n, np.nan), np.full(n, np.nan))
 
     @classmethod
-    def from_arrays(cls, efficiency, stuck, azimuth, elevation):
+    def from_arrays(cls, efficiency: ArrayLike, stuck: ArrayLike, azimuth: ArrayLike,
+                    elevation: ArrayLike) -> "ThrusterHealth":
         """Health from plain arrays (e.g. a Reconfigure request); ValueError when bad."""
         eff = np.asarray(efficiency, dtype=float)
         n = eff.size
@@ -104,21 +111,22 @@ class ThrusterHealth:
         return cls(eff, stuck, np.where(stuck, az, np.nan), np.where(stuck, el, np.nan))
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Number of thrusters."""
         return self.efficiency.size
 
     @property
-    def any_fault(self):
+    def any_fault(self) -> bool:
         """True when some thruster is degraded or stuck."""
         return bool(np.any(self.efficiency < 1.0) or np.any(self.stuck))
 
     @property
-    def available(self):
+    def available(self) -> np.ndarray:
         """Mask of thrusters that still give thrust."""
         return self.efficiency > 0.0
 
-    def with_fault(self, index, fault, azimuth, elevation):
+    def with_fault(self, index: int, fault: ThrusterFault, azimuth: float,
+                   elevation: float) -> "ThrusterHealth":
         """Health after ``fault`` hits thruster ``index`` whose angles are now (az, el) rad."""
         eff, stuck = self.efficiency.copy(), self.stuck.copy()
         az, el = self.azimuth.copy(), self.elevation.copy()
@@ -132,20 +140,21 @@ class ThrusterHealth:
                                     else (fault.azimuth, fault.elevation))
         return ThrusterHealth(eff, stuck, az, el, self.faults + (fault,))
 
-    def cleared(self, index):
+    def cleared(self, index: int) -> "ThrusterHealth":
         """Health with thruster ``index`` repaired."""
         eff, stuck = self.efficiency.copy(), self.stuck.copy()
         az, el = self.azimuth.copy(), self.elevation.copy()
         eff[index], stuck[index], az[index], el[index] = 1.0, False, np.nan, np.nan
         return replace(self, efficiency=eff, stuck=stuck, azimuth=az, elevation=el)
 
-    def angles(self, azimuth, elevation):
+    def angles(self, azimuth: ArrayLike,
+               elevation: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """The angles the thrusters really have: stuck ones replaced by their stuck angles."""
         az = np.where(self.stuck, self.azimuth, azimuth)
         el = np.where(self.stuck, self.elevation, elevation)
         return az, el
 
-    def to_dict(self, names):
+    def to_dict(self, names: Iterable[str]) -> dict[str, dict[str, float | bool | None]]:
         """JSON-ready mapping by thruster name."""
         return {n: {"efficiency": float(self.efficiency[i]), "stuck": bool(self.stuck[i]),
                     "azimuth": None if not self.stuck[i] else float(self.azimuth[i]),
@@ -153,8 +162,9 @@ class ThrusterHealth:
                 for i, n in enumerate(names)}
 
 
-def parse_fault(thrusters, name, kind, value=None, azimuth_deg=None, elevation_deg=None,
-                field="fault", other_kinds=(), value_name="value"):
+def parse_fault(thrusters: ThrusterSet, name: str, kind: str, value: object = None,
+                azimuth_deg: object = None, elevation_deg: object = None, field: str = "fault",
+                other_kinds: Sequence[str] = (), value_name: str = "value") -> ThrusterFault:
     """A ThrusterFault from user input, checked against the thruster set; ValueError if bad.
 
     ``other_kinds``: further words the caller accepts (named in the error, e.g. "clear");
@@ -202,7 +212,7 @@ class ScheduledFault:
     fault: ThrusterFault
 
 
-def parse_fault_spec(text, thrusters):
+def parse_fault_spec(text: str, thrusters: ThrusterSet) -> ScheduledFault:
     """``'<thruster>[=<kind>[:<value>]]@<task>:<seconds>'`` -> ScheduledFault (CLI ``--fault``).
 
     Kind defaults to ``dead``; ``=efficiency:0.4``, ``=stuck``, ``=stuck_at:<az>,<el>``
@@ -221,7 +231,7 @@ def parse_fault_spec(text, thrusters):
         raise ValueError(f"--fault: time must be >= 0 s, got {seconds!r}")
     name, eq, kind_value = head.partition("=")
     kind, _, value = kind_value.partition(":") if eq else ("dead", "", "")
-    args = {}
+    args: dict[str, Any] = {}
     if kind == "efficiency":
         try:
             args["value"] = float(value)
@@ -237,7 +247,8 @@ def parse_fault_spec(text, thrusters):
     return ScheduledFault(task, t, parse_fault(thrusters, name, kind, field="--fault", **args))
 
 
-def check_schedule(scheduled, tasks, field="--fault"):
+def check_schedule(scheduled: ScheduledFault, tasks: Sequence[Task],
+                   field: str = "--fault") -> None:
     """Raise ValueError unless ``scheduled`` falls inside one of ``tasks`` (name and time).
 
     The rule of a mission file's ``faults`` entries (``mission.load_fault``) for a
@@ -263,8 +274,10 @@ class FaultDetector:
         Control step, s.
     """
 
-    def __init__(self, thrusters, dt, window=10, efficiency_threshold=0.7, dead_threshold=0.1,
-                 min_command=2.0, angle_tolerance=ANGLE_TOLERANCE, stuck_steps=5):
+    def __init__(self, thrusters: ThrusterSet, dt: float, window: int = 10,
+                 efficiency_threshold: float = 0.7, dead_threshold: float = 0.1,
+                 min_command: float = 2.0, angle_tolerance: float = ANGLE_TOLERANCE,
+                 stuck_steps: int = 5):
         n = thrusters.n
         self.thrusters = thrusters
         self.dt = float(dt)
@@ -284,15 +297,19 @@ class FaultDetector:
         self.declared_stuck = np.zeros(n, dtype=bool)
         self.estimate = np.ones(n)
         self.steps = 0
-        self._prev = None  # (thrust, angles) of the previous step
+        # (thrust, angles) of the previous step
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the history (after a simulator reset)."""
-        self.__init__(self.thrusters, self.dt, self.window, self.efficiency_threshold,
-                      self.dead_threshold, self.min_command, self.angle_tolerance,
-                      self.stuck_steps)
+        # The call self.__init__(...) makes, spelt so mypy accepts it (it flags instance access).
+        type(self).__init__(self, self.thrusters, self.dt, self.window,
+                            self.efficiency_threshold, self.dead_threshold, self.min_command,
+                            self.angle_tolerance, self.stuck_steps)
 
-    def update(self, command, thrust, azimuth, elevation, az_target, el_target):
+    def update(self, command: ArrayLike | None, thrust: ArrayLike, azimuth: ArrayLike,
+               elevation: ArrayLike, az_target: ArrayLike,
+               el_target: ArrayLike) -> list[tuple[int, ThrusterFault]]:
         """Account one step; return the new detections as [(index, ThrusterFault)].
 
         ``command`` (N,) is the thrust command sent for the previous step,

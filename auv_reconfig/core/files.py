@@ -31,13 +31,13 @@ _KINDS = ((stat.S_ISDIR, 'a directory'), (stat.S_ISFIFO, 'a FIFO'),
 class FileRefused(ValueError):
     """A file that is not read: missing, unreadable, not a regular file or too large."""
 
-    def __init__(self, path, why):
+    def __init__(self, path: str | Path, why: str):
         self.path = str(path)
         self.why = why
         super().__init__(f'{path}: {why}')
 
 
-def size_text(n):
+def size_text(n: int) -> str:
     """``n`` bytes in the unit a person reads: '812 B', '3.2 KiB', '4 MiB', '2 GiB'."""
     for unit, scale in (('GiB', 1 << 30), ('MiB', MiB), ('KiB', 1 << 10)):
         if n >= scale:
@@ -53,7 +53,7 @@ def _kind(mode):
     return 'not a regular file'
 
 
-def read_bytes(path, limit, what='file'):
+def read_bytes(path: str | Path, limit: int, what: str = 'file') -> bytes:
     """The bytes of the regular file ``path``, at most ``limit`` of them.
 
     Parameters
@@ -105,7 +105,7 @@ def read_bytes(path, limit, what='file'):
         os.close(fd)
 
 
-def check_file(path, limit, what='file'):
+def check_file(path: str | Path, limit: int, what: str = 'file') -> None:
     """Refuse ``path`` (FileRefused) unless it is a regular file of at most ``limit`` bytes.
 
     For files read in pieces by a library rather than whole (:func:`read_bytes`
@@ -123,7 +123,7 @@ def check_file(path, limit, what='file'):
                           f'{size_text(limit)} a {what} may have')
 
 
-def write_atomic(path, text):
+def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through ``.<name>.tmp`` beside it, replaced at once.
 
     The parent folder is created. An ``OSError`` (a full disk) removes the

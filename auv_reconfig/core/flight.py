@@ -13,15 +13,21 @@ policy asks for is computed at once by ``refine`` (a callable: request ->
 """
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .allocation import Allocator
 from .blend import LinearBlend
-from .faults import FaultDetector
+from .configuration import PropulsionConfig
+from .faults import FaultDetector, ThrusterFault
+from .plan import Plan
 from .plant import ControlLaw, Plant
 from .policy import (
+    Answer,
     Apply,
     Ask,
     Cancel,
@@ -29,10 +35,19 @@ from .policy import (
     MissionPolicy,
     Note,
     Observation,
+    PolicySettings,
+    Request,
     SetCurrent,
     Started,
 )
-from .rollout import initial_state
+from .rollout import BatchResult, initial_state
+from .settings import OptimizerSettings
+from .tasks import Task
+from .uncertainty import Perturbation
+from .vehicle import Vehicle
+
+# What fly_mission's ``refine`` is: a request -> (the answer, the wall s it took).
+Refine: TypeAlias = Callable[[Request], tuple[Answer, float]]
 
 
 @dataclass
@@ -40,25 +55,36 @@ class Flight:
     """What ``fly_mission`` returns: the policy (records, events, verdict) and a trace."""
 
     policy: MissionPolicy
-    notes: list = field(default_factory=list)  # (t, level, text)
-    applied: list = field(default_factory=list)  # (t, step, Apply)
-    detections: list = field(default_factory=list)  # (t, step, thruster index, fault)
-    asks: list = field(default_factory=list)  # (t, Request)
-    injected: list = field(default_factory=list)  # (t, task index, ise, energy, steps)
+    # (t, level, text)
+    notes: list[tuple[float, str, str]] = field(default_factory=list)
+    # (t, step, Apply)
+    applied: list[tuple[float, int, Apply]] = field(default_factory=list)
+    # (t, step, thruster index, fault)
+    detections: list[tuple[float, int, int, ThrusterFault]] = field(default_factory=list)
+    # (t, Request)
+    asks: list[tuple[float, Request]] = field(default_factory=list)
+    # (t, task index, ise, energy, steps)
+    injected: list[tuple[float, int, float, float, int]] = field(default_factory=list)
     steps: int = 0
 
-    def rest(self, n=0):
+    def rest(self, n: int = 0) -> tuple[float, float]:
         """(rms m, energy J) of the task the ``n``-th injected fault hit, from the fault on."""
         t, index, ise, energy, steps = self.injected[n]
         m = self.policy.records[index].metrics
+        assert m is not None  # a fault is injected into a running task: it has metrics
         left = m.steps - steps
         return (math.sqrt((m.ise - ise) / (left * m.dt)) if left > 0 else math.nan,
                 m.energy - energy)
 
 
-def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=None,
-                faults=(), refine=None, real_time_factor=5.0, min_answer=0.5,
-                tolerances=None, search_rate_hz=20.0, blend_time=0.5, max_steps=10_000_000):
+def fly_mission(vehicle: Vehicle, tasks: Sequence[Task], plan: Plan,
+                settings: PolicySettings | None = None, initial: PropulsionConfig | None = None,
+                perturbation: Perturbation | None = None,
+                faults: Sequence[tuple[str, float, ThrusterFault]] = (),
+                refine: Refine | None = None, real_time_factor: float = 5.0,
+                min_answer: float = 0.5, tolerances: Mapping[str, float] | None = None,
+                search_rate_hz: float = 20.0, blend_time: float = 0.5,
+                max_steps: int = 10_000_000) -> Flight:
     """Fly ``tasks`` with ``plan`` under the mission policy; a Flight.
 
     ``faults``: (task name, s into the task, ThrusterFault) injected into the
@@ -86,7 +112,7 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
     w = np.zeros(6)
     ref = (x0[:6], np.zeros(6), np.zeros(6))
     last_command = None
-    pending = []  # (due sim s, Request, Answer)
+    pending: list[tuple[float, Request, Answer]] = []  # (due sim s, Request, Answer)
     injected = set()
     out = Flight(policy)
     for k in range(max_steps):
@@ -154,6 +180,7 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
                     injected.add(j)
                     plant.inject_fault(fault)
                     m = r.metrics
+                    assert m is not None  # every task's record is made with its metrics
                     out.injected.append((t, policy.index, m.ise, m.energy, m.steps))
         out.steps = k + 1
         if policy.verdict is not None:
@@ -163,7 +190,7 @@ def fly_mission(vehicle, tasks, plan, settings=None, initial=None, perturbation=
     raise RuntimeError(f'the mission did not end within {max_steps} steps')
 
 
-def refiner(vehicle, settings):
+def refiner(vehicle: Vehicle, settings: OptimizerSettings) -> Refine:
     """A ``refine`` callable for ``fly_mission``: the optimizer node's search, in-process."""
     import dataclasses
 
@@ -179,8 +206,10 @@ def refiner(vehicle, settings):
     return run
 
 
-def refly(vehicle, task, config, x0, w0=None, thrust0=None, estimate=None,
-          perturbation=None):
+def refly(vehicle: Vehicle, task: Task, config: PropulsionConfig, x0: ArrayLike,
+          w0: ArrayLike | None = None, thrust0: ArrayLike | None = None,
+          estimate: ArrayLike | None = None,
+          perturbation: Perturbation | None = None) -> BatchResult:
     """The rollout of one task as the loop flew it: a BatchResult of one lane.
 
     From state ``x0`` (12,), integral ``w0`` and thrust ``thrust0``, with the
@@ -204,6 +233,6 @@ def refly(vehicle, task, config, x0, w0=None, thrust0=None, estimate=None,
                                        thrust0=thrust0, ensemble=Ensemble.of([truth]))
 
 
-def interruptions(flight):
+def interruptions(flight: Flight) -> list[float]:
     """Sim s from each task's change to its start (the first: from the mission start)."""
     return [r.t_start - r.t_change for r in flight.policy.records if math.isfinite(r.t_start)]

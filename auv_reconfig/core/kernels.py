@@ -40,18 +40,37 @@ while the thrusters cannot deliver) and clamped to ±``integral_limit``.
 """
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, Literal, NamedTuple, TypedDict
 
 import numba as nb
 import numpy as np
 from numba.core import types
+from numba.core.typing.context import BaseContext
+from numba.core.typing.templates import Signature
 from numba.extending import intrinsic
 
+
+class JitOptions(TypedDict, total=False):
+    """Keyword arguments of ``numba.njit`` the kernels pass (``JIT``, ``INLINE``).
+
+    A TypedDict rather than a plain dict so that ``nb.njit(**JIT)`` type-checks
+    against numba's typed overloads; at run time it is an ordinary dict.
+    """
+
+    cache: bool
+    nogil: bool
+    error_model: Literal["python", "numpy"]
+    fastmath: set[str]
+    inline: Literal["never", "always"]
+
+
 # Fast-math without 'nnan'/'ninf': divergence checks must still see NaN and inf.
-JIT = dict(cache=True, nogil=True, fastmath={"contract", "arcp", "nsz", "afn", "reassoc"})
+JIT: JitOptions = dict(cache=True, nogil=True,
+                       fastmath={"contract", "arcp", "nsz", "afn", "reassoc"})
 # Small kernels are inlined at numba-IR level: a call boundary costs reference-count
 # updates on every array argument, which measured 5x the arithmetic of a plant step.
-INLINE = dict(JIT, inline="always")
+INLINE: JitOptions = {**JIT, "inline": "always"}
 
 DIVERGENCE_SPEED = 20.0  # m/s or rad/s: beyond this a candidate has blown up
 DIVERGENCE_ERROR = 100.0  # m
@@ -70,7 +89,8 @@ STOP_EVERY = 32
 
 
 @intrinsic
-def stop_requested(typingctx, flag):
+def stop_requested(typingctx: BaseContext,
+                   flag: types.Type) -> tuple[Signature, Callable[..., Any]] | None:
     """``flag[0] != 0``, read from memory every time (an atomic load, never hoisted).
 
     ``flag`` is a one-element int64 array another thread sets while a kernel runs
@@ -86,7 +106,7 @@ def stop_requested(typingctx, flag):
     return types.boolean(flag), codegen
 
 
-def no_stop():
+def no_stop() -> np.ndarray:
     """A stop flag that is never set (for a batch that must run to its end)."""
     return np.zeros(1, dtype=np.int64)
 # A slewing angle this close to its target (rad) has arrived: it snaps to it.
@@ -174,7 +194,7 @@ class Truth(NamedTuple):
 
 # -- small pieces ----------------------------------------------------------------------------
 @nb.njit(**INLINE)
-def trig(eta, tr):
+def trig(eta: np.ndarray, tr: np.ndarray) -> None:
     """Fill tr = (cos φ, sin φ, cos θ, sin θ, cos ψ, sin ψ), computed once per state."""
     tr[0] = math.cos(eta[3])
     tr[1] = math.sin(eta[3])
@@ -185,7 +205,7 @@ def trig(eta, tr):
 
 
 @nb.njit(**INLINE)
-def rot(tr, R):  # noqa: N803
+def rot(tr: np.ndarray, R: np.ndarray) -> None:  # noqa: N803
     """Fill R with Rzyx(φ, θ, ψ), body FRD to NED, from ``trig`` values."""
     cphi, sphi, cth, sth, cpsi, spsi = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
     R[0, 0] = cpsi * cth
@@ -200,7 +220,11 @@ def rot(tr, R):  # noqa: N803
 
 
 @nb.njit(**INLINE)
-def forces(cphi, sphi, cth, sth, u, v, w, p, q, r, Io, am, dl, dq, rg, rb, m, W, Bf):  # noqa: N803
+def forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
+           u: float, v: float, w: float, p: float, q: float, r: float,
+           Io: np.ndarray, am: np.ndarray, dl: np.ndarray, dq: np.ndarray,  # noqa: N803
+           rg: np.ndarray, rb: np.ndarray, m: float, W: float,  # noqa: N803
+           Bf: float) -> tuple[float, float, float, float, float, float]:  # noqa: N803
     """C(ν)ν + D(ν)ν + g(η) as a 6-tuple of scalars (kept in registers when inlined).
 
     Rigid body: linear-velocity-independent C_RB (Fossen 2011, eq. 3.60); added
@@ -245,7 +269,10 @@ def forces(cphi, sphi, cth, sth, u, v, w, p, q, r, Io, am, dl, dq, rg, rb, m, W,
 
 
 @nb.njit(**INLINE)
-def plant_derivative(x, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, xdot):  # noqa: N803
+def plant_derivative(x: np.ndarray, tau: np.ndarray, v_c: np.ndarray,
+                     Minv: np.ndarray, Io: np.ndarray, am: np.ndarray,  # noqa: N803
+                     dl: np.ndarray, dq: np.ndarray, rg: np.ndarray, rb: np.ndarray,
+                     m: float, W: float, Bf: float, xdot: np.ndarray) -> None:  # noqa: N803
     """Set xdot = f(x, τ) (12,) for x = (η, ν) under the body wrench ``tau`` (6,).
 
     Relative-velocity form with a constant NED current ``v_c`` (module
@@ -292,7 +319,8 @@ def plant_derivative(x, tau, v_c, Minv, Io, am, dl, dq, rg, rb, m, W, Bf, xdot):
 
 
 @nb.njit(**INLINE)
-def thrust_wrenches(Bm, thrust, u_cmd, eff, n, tau0, taua):  # noqa: N803
+def thrust_wrenches(Bm: np.ndarray, thrust: np.ndarray, u_cmd: np.ndarray,  # noqa: N803
+                    eff: np.ndarray, n: int, tau0: np.ndarray, taua: np.ndarray) -> None:
     """τ₀ = B T (thrust now) and τ_a = B ε u (where the lag tends) for one step, (6,) each."""
     for i in range(6):
         s0 = 0.0
@@ -305,8 +333,12 @@ def thrust_wrenches(Bm, thrust, u_cmd, eff, n, tau0, taua):  # noqa: N803
 
 
 @nb.njit(**INLINE)
-def rk4_step(x, tau0, taua, e_half, e_full, v_c, dt, Minv, Io, am, dl, dq, rg, rb, m, W, Bf,  # noqa: N803
-             k1, k2, k3, k4, xt, tau):
+def rk4_step(x: np.ndarray, tau0: np.ndarray, taua: np.ndarray, e_half: float,
+             e_full: float, v_c: np.ndarray, dt: float,
+             Minv: np.ndarray, Io: np.ndarray, am: np.ndarray, dl: np.ndarray,  # noqa: N803
+             dq: np.ndarray, rg: np.ndarray, rb: np.ndarray, m: float, W: float,  # noqa: N803
+             Bf: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,  # noqa: N803
+             k4: np.ndarray, xt: np.ndarray, tau: np.ndarray) -> None:
     """Advance (η, ν) = x[:12] by one RK4 step of ``dt`` s.
 
     The wrench at stage time s is τ(s) = τ_a + (τ₀ − τ_a) e^{−s/τ_T} (exact
@@ -335,7 +367,8 @@ def rk4_step(x, tau0, taua, e_half, e_full, v_c, dt, Minv, Io, am, dl, dq, rg, r
 
 
 @nb.njit(**INLINE)
-def lag_thrust(thrust, u_cmd, eff, e_full, n):
+def lag_thrust(thrust: np.ndarray, u_cmd: np.ndarray, eff: np.ndarray, e_full: float,
+               n: int) -> None:
     """Thrust after one step of the exact first-order lag toward ε u, in place."""
     for j in range(n):
         a = eff[j] * u_cmd[j]
@@ -343,14 +376,20 @@ def lag_thrust(thrust, u_cmd, eff, e_full, n):
 
 
 @nb.njit(**INLINE)
-def wrap(a):
+def wrap(a: float) -> float:
     """Angle wrapped to [-π, π)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @nb.njit(**INLINE)
-def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, w_int, rp, v_c,  # noqa: N803
-                    M, Io, am, dl, dq, rg, rb, m, W, Bf, tau_d, err, R, f6, t6, s3, tr):
+def computed_torque(eta: np.ndarray, nu: np.ndarray, ref_p: np.ndarray,
+                    ref_v: np.ndarray, ref_a: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+                    w_int: np.ndarray, rp: np.ndarray, v_c: np.ndarray,
+                    M: np.ndarray, Io: np.ndarray, am: np.ndarray, dl: np.ndarray,  # noqa: N803
+                    dq: np.ndarray, rg: np.ndarray, rb: np.ndarray, m: float,
+                    W: float, Bf: float, tau_d: np.ndarray, err: np.ndarray,  # noqa: N803
+                    R: np.ndarray, f6: np.ndarray, t6: np.ndarray, s3: np.ndarray,  # noqa: N803
+                    tr: np.ndarray) -> None:
     """Computed-torque law at a body-fixed tracking point (seed paper, Section 3).
 
     τ_d = M ν̇* + C(ν)ν + D(ν)ν + g(η), where ν̇* makes the tracking point's
@@ -431,7 +470,8 @@ def computed_torque(eta, nu, ref_p, ref_v, ref_a, kp, kd, w_int, rp, v_c,  # noq
 
 
 @nb.njit(**INLINE)
-def integrate(w_int, err, ki, dt, saturated, limit):
+def integrate(w_int: np.ndarray, err: np.ndarray, ki: np.ndarray, dt: float,
+              saturated: bool, limit: np.ndarray) -> None:
     """Integral acceleration after one step: w += K_i e dt unless saturated; |w| ≤ limit."""
     if saturated:
         return
@@ -469,7 +509,10 @@ def _chol_solve(H, idx, nf, rhs, L, y):  # noqa: N803
 
 
 @nb.njit(**INLINE)
-def allocate(tau_d, Bm, Pm, H, wdof, u_min, u_max, n, u, g, state, idx, rhs, L, y):  # noqa: N803
+def allocate(tau_d: np.ndarray, Bm: np.ndarray, Pm: np.ndarray, H: np.ndarray,  # noqa: N803
+             wdof: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, n: int, u: np.ndarray,
+             g: np.ndarray, state: np.ndarray, idx: np.ndarray, rhs: np.ndarray,
+             L: np.ndarray, y: np.ndarray) -> bool:  # noqa: N803
     """Thrusts u minimising ‖W (B u − τ_d)‖² + λ‖u‖² within [u_min, u_max].
 
     ``Pm`` = (BᵀW²B + λI)⁻¹ BᵀW² and ``H`` = BᵀW²B + λI are precomputed for
@@ -568,7 +611,8 @@ def allocate(tau_d, Bm, Pm, H, wdof, u_min, u_max, n, u, g, state, idx, rhs, L, 
 
 
 @nb.njit(**JIT)
-def servo_step(angles, target, gain, limit, m):
+def servo_step(angles: np.ndarray, target: np.ndarray, gain: float, limit: float,
+               m: int) -> bool:
     """Advance ``m`` angles one step toward ``target``, in place; True once all have arrived.
 
     Each moves by (α* − α)·``gain`` (``gain`` = 1 − e^{−dt/τ_s}: the exact first-order
@@ -592,7 +636,10 @@ def servo_step(angles, target, gain, limit, m):
 
 
 @nb.njit(**JIT)
-def servo_matrices(angles, n, positions, wdof, eff_known, Bt, Ba, Pm, H, idx, rhs, L, y):  # noqa: N803
+def servo_matrices(angles: np.ndarray, n: int, positions: np.ndarray, wdof: np.ndarray,
+                   eff_known: np.ndarray, Bt: np.ndarray, Ba: np.ndarray,  # noqa: N803
+                   Pm: np.ndarray, H: np.ndarray, idx: np.ndarray, rhs: np.ndarray,  # noqa: N803
+                   L: np.ndarray, y: np.ndarray) -> None:  # noqa: N803
     """B(α) of the plant and the allocator's B, Pm, H for thruster ``angles`` (2n,), in place.
 
     ``thrusters.control_matrix`` and ``allocation.allocation_matrices`` in scalars:
@@ -633,7 +680,7 @@ def servo_matrices(angles, n, positions, wdof, eff_known, Bt, Ba, Pm, H, idx, rh
 
 
 @nb.njit(**INLINE)
-def power_sum(thrust, n, k_f, k_r):
+def power_sum(thrust: np.ndarray, n: int, k_f: float, k_r: float) -> float:
     """Σ P_i, W, with P = k |T|^1.5 (k_f ahead, k_r astern)."""
     p = 0.0
     for j in range(n):
@@ -646,7 +693,8 @@ def power_sum(thrust, n, k_f, k_r):
 
 
 @nb.njit(**INLINE)
-def body_point_error2(eta, R, ref_p, rp, point):  # noqa: N803
+def body_point_error2(eta: np.ndarray, R: np.ndarray, ref_p: np.ndarray,  # noqa: N803
+                      rp: np.ndarray, point: np.ndarray) -> float:
     """Squared position error of body ``point`` against its place in the desired pose.
 
     The desired pose puts the tracking point ``rp`` on ``ref_p`` with heading ψ_d
@@ -856,8 +904,11 @@ def _rollout_one(c, task, nominal, ctrl, truth, lanes, ise_limit, out, final, lo
 
 
 @nb.njit(parallel=True, **JIT)
-def rollout_batch(task, nominal, ctrl, truth, lanes, ise_limit, out, final, log_index, log_x,
-                  log_u, log_tau_d, log_tau, log_err, log_sat, stop):
+def rollout_batch(task: TaskRef, nominal: PlantParams, ctrl: ControlParams, truth: Truth,
+                  lanes: LaneParams, ise_limit: float, out: np.ndarray, final: np.ndarray,
+                  log_index: int, log_x: np.ndarray, log_u: np.ndarray,
+                  log_tau_d: np.ndarray, log_tau: np.ndarray, log_err: np.ndarray,
+                  log_sat: np.ndarray, stop: np.ndarray) -> None:
     """Closed-loop rollout of L lanes over one task, in parallel over lanes.
 
     Each lane is a candidate configuration flown on one truth model

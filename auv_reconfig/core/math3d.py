@@ -3,15 +3,17 @@
 Frames: NED world, FRD body. Euler angles Θ = (φ, θ, ψ), zyx convention.
 """
 
+from typing import overload
+
 import numpy as np
 
 
-def Smtrx(a):  # noqa: N802 - Fossen's symbol
+def Smtrx(a: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     """Skew-symmetric matrix S(a) such that S(a) b = a × b."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def Rzyx(phi, theta, psi):  # noqa: N802 - Fossen's symbol
+def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     """Rotation matrix R_b^n(Θ) from body FRD to NED (Fossen 2011, eq. 2.18)."""
     cphi, sphi = np.cos(phi), np.sin(phi)
     cth, sth = np.cos(theta), np.sin(theta)
@@ -23,7 +25,7 @@ def Rzyx(phi, theta, psi):  # noqa: N802 - Fossen's symbol
     ])
 
 
-def Tzyx(phi, theta):  # noqa: N802 - Fossen's symbol
+def Tzyx(phi: float, theta: float) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     """Euler-angle rate matrix T(Θ), Θ̇ = T ω (Fossen 2011, eq. 2.28); singular at θ = ±90°."""
     cphi, sphi = np.cos(phi), np.sin(phi)
     cth, tth = np.cos(theta), np.tan(theta)
@@ -34,7 +36,7 @@ def Tzyx(phi, theta):  # noqa: N802 - Fossen's symbol
     ])
 
 
-def J(eta):  # noqa: N802 - Fossen's symbol
+def J(eta: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     """6-DOF kinematic transformation J(η) = diag(R(Θ), T(Θ)), η̇ = J(η) ν (eq. 2.40)."""
     out = np.zeros((6, 6))
     out[:3, :3] = Rzyx(eta[3], eta[4], eta[5])
@@ -42,7 +44,7 @@ def J(eta):  # noqa: N802 - Fossen's symbol
     return out
 
 
-def m2c(M, nu):  # noqa: N803 - Fossen's symbols
+def m2c(M: np.ndarray, nu: np.ndarray) -> np.ndarray:  # noqa: N803 - Fossen's symbols
     """Coriolis-centripetal matrix C(ν) of a symmetric 6×6 mass matrix (Fossen 2011, eq. 3.46).
 
     C is skew-symmetric, so νᵀ C(ν) ν = 0.
@@ -58,6 +60,12 @@ def m2c(M, nu):  # noqa: N803 - Fossen's symbols
     return C
 
 
-def wrap_angle(a):
+@overload
+def wrap_angle(a: float) -> float: ...
+@overload
+def wrap_angle(a: np.ndarray) -> np.ndarray: ...
+
+
+def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Angle(s) wrapped to [-π, π)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

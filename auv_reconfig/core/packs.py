@@ -5,14 +5,20 @@ parameters (truth or nominal), the controller's extras and batches of plants
 for an ensemble. Units as in ``vehicle``.
 """
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
 from .kernels import ControlParams, PlantParams
 
 HEADING_SCALE = 1.0  # m/rad: a heading error of 1 rad counts like 1 m of position error
 
+# ``vehicle`` below is a vehicle.Vehicle, annotated Any: importing Vehicle here would close
+# an import circle (vehicle -> uncertainty -> packs).
 
-def plant_params(vehicle):
+
+def plant_params(vehicle: Any) -> PlantParams:
     """The kernels' PlantParams of ``vehicle`` (its model as written in the file)."""
     M = vehicle.M  # noqa: N806
     return PlantParams(
@@ -26,13 +32,15 @@ def plant_params(vehicle):
         m=float(vehicle.m), W=float(vehicle.W), B=float(vehicle.B))
 
 
-def stack_plants(plants):
+def stack_plants(plants: Sequence[PlantParams]) -> PlantParams:
     """One batched PlantParams (leading member axis) from a list of PlantParams."""
-    return PlantParams(*(np.ascontiguousarray(np.stack([getattr(p, f) for p in plants]))
-                         for f in PlantParams._fields))
+    # Every field of the batch is an array, m, W and B too, not the scalars PlantParams names.
+    return PlantParams(*(  # type: ignore[arg-type]
+        np.ascontiguousarray(np.stack([getattr(p, f) for p in plants]))
+        for f in PlantParams._fields))
 
 
-def control_params(vehicle):
+def control_params(vehicle: Any) -> ControlParams:
     """The kernels' ControlParams of ``vehicle``: allocation weights, bounds, lag, power, servo."""
     t = vehicle.thrusters
     k_f, k_r = t.power_coefficients(vehicle.rho)
@@ -55,7 +63,7 @@ _HASHED_CONTROL = ("wdof", "u_min", "u_max", "integral_limit", "bow", "tau_t", "
                    "heading_scale")
 
 
-def problem_arrays(vehicle):
+def problem_arrays(vehicle: Any) -> list[np.ndarray]:
     """Every number of ``vehicle`` a rollout depends on, for hashing (result cache keys)."""
     p, c = plant_params(vehicle), control_params(vehicle)
     arrays = [np.asarray(getattr(p, f), dtype=float).ravel() for f in PlantParams._fields]

@@ -25,17 +25,22 @@ Frames and units: η NED (m, rad), ν body FRD (m/s, rad/s), T N, angles rad.
 """
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kernels
 from .allocation import Allocator
-from .faults import FaultDetector, ThrusterHealth
+from .configuration import PropulsionConfig
+from .faults import FaultDetector, ThrusterFault, ThrusterHealth
 from .math3d import Rzyx, wrap_angle
 from .packs import HEADING_SCALE, control_params, plant_params
+from .tasks import Task
 from .thrusters import control_matrix
 from .uncertainty import Perturbation
+from .vehicle import Vehicle
 
 
 class Plant:
@@ -56,8 +61,8 @@ class Plant:
         Its ``noise_seed`` >= 0 makes ``measured()`` add the vehicle file's sensor noise.
     """
 
-    def __init__(self, vehicle, dt, azimuth, elevation, current=(0.0, 0.0, 0.0),
-                 perturbation=None):
+    def __init__(self, vehicle: Vehicle, dt: float, azimuth: ArrayLike, elevation: ArrayLike,
+                 current: ArrayLike = (0.0, 0.0, 0.0), perturbation: Perturbation | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt: must be a number > 0 s, got {dt!r}")
         self.vehicle = vehicle
@@ -80,7 +85,7 @@ class Plant:
         self.reset(np.zeros(6), azimuth=azimuth, elevation=elevation)
 
     # -- truth -----------------------------------------------------------------------
-    def set_perturbation(self, perturbation):
+    def set_perturbation(self, perturbation: Perturbation) -> None:
         """Let the truth be ``perturbation`` of the nominal vehicle (from the next step)."""
         if perturbation.thrust.shape != (self.n,):
             raise ValueError(f"perturbation.thrust: needs {self.n} factors, got "
@@ -102,32 +107,32 @@ class Plant:
         self.set_current(self.v_c_planned)
 
     @property
-    def efficiency(self):
+    def efficiency(self) -> np.ndarray:
         """True thrust efficiency per thruster: fault × thrust-coefficient factor."""
         return self.health.efficiency * self.perturbation.thrust
 
     # -- state -------------------------------------------------------------------------
     @property
-    def eta(self):
+    def eta(self) -> np.ndarray:
         """True pose (x, y, z, φ, θ, ψ), NED, m and rad (a copy)."""
         return self.x[0:6].copy()
 
     @property
-    def nu(self):
+    def nu(self) -> np.ndarray:
         """True body velocity (u, v, w, p, q, r), FRD, m/s and rad/s (a copy)."""
         return self.x[6:12].copy()
 
     @property
-    def thrust(self):
+    def thrust(self) -> np.ndarray:
         """Actual thrusts, N (a copy)."""
         return self.x[12:].copy()
 
     @property
-    def time(self):
+    def time(self) -> float:
         """Simulated time since the last reset, s."""
         return self.k * self.dt
 
-    def measured(self):
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """(η, ν) as the navigation sensors report them: the truth plus white noise.
 
         The noise of step k is drawn once (repeated calls agree), from the
@@ -151,7 +156,8 @@ class Plant:
                                  f"{value.tolist()}")
         return self.thrusters.clip_angles(az, el)
 
-    def reset(self, eta, nu=None, thrust=None, azimuth=None, elevation=None):
+    def reset(self, eta: ArrayLike, nu: ArrayLike | None = None, thrust: ArrayLike | None = None,
+              azimuth: ArrayLike | None = None, elevation: ArrayLike | None = None) -> None:
         """Put the vehicle at ``eta`` (6,) with ``nu`` (6,), thrusts and angles; time 0.
 
         Angles default to the current ones and become the servo targets too.
@@ -178,12 +184,12 @@ class Plant:
         self._noise_k = -1
         self._rebuild_b()
 
-    def set_angle_targets(self, azimuth, elevation):
+    def set_angle_targets(self, azimuth: ArrayLike, elevation: ArrayLike) -> None:
         """New servo targets (rad), clipped into the thrusters' bounds."""
         az, el = self._angles(azimuth, elevation, "target")
         self.azimuth_target, self.elevation_target = az, el
 
-    def set_current(self, v_c):
+    def set_current(self, v_c: ArrayLike) -> None:
         """Planned ocean current, NED, m/s (3,); the truth adds the perturbation's error."""
         v = np.array(v_c, dtype=float).reshape(-1)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
@@ -195,7 +201,7 @@ class Plant:
         self.B = np.ascontiguousarray(control_matrix(self.thrusters.positions, self.azimuth,
                                                      self.elevation))
 
-    def angles_reached(self, tolerance):
+    def angles_reached(self, tolerance: float) -> bool:
         """True when every angle is within ``tolerance`` rad of its target (stuck ones aside)."""
         free = ~self.health.stuck
         return bool(np.all(np.abs(self.azimuth - self.azimuth_target)[free] <= tolerance)
@@ -203,7 +209,7 @@ class Plant:
                                <= tolerance))
 
     # -- faults --------------------------------------------------------------------------
-    def inject_fault(self, fault):
+    def inject_fault(self, fault: ThrusterFault) -> int:
         """Apply ``faults.ThrusterFault`` now; returns the thruster's index."""
         if fault.thruster not in self.thrusters.names:
             raise ValueError(f"thruster: no thruster {fault.thruster!r} (thrusters: "
@@ -214,7 +220,7 @@ class Plant:
         self._rebuild_b()
         return i
 
-    def clear_fault(self, name):
+    def clear_fault(self, name: str) -> int:
         """Repair thruster ``name``; returns its index."""
         if name not in self.thrusters.names:
             raise ValueError(f"thruster: no thruster {name!r} (thrusters: "
@@ -234,7 +240,7 @@ class Plant:
         rate[:] = step / self.dt
         angle += step
 
-    def step(self, u_cmd):
+    def step(self, u_cmd: ArrayLike) -> None:
         """Advance one step of dt with thrust commands ``u_cmd`` (N,) held; returns None.
 
         The commands are clipped into the thrust bounds (what an ESC does).
@@ -258,7 +264,7 @@ class Plant:
             self._rebuild_b()
         self.k += 1
 
-    def diverged(self):
+    def diverged(self) -> bool:
         """True when the state left the range the model is meant for (or is not finite)."""
         x = self.x
         return bool(not np.all(np.isfinite(x))
@@ -274,7 +280,7 @@ class ControlLaw:
         The nominal model.
     """
 
-    def __init__(self, vehicle):
+    def __init__(self, vehicle: Vehicle):
         self.params = plant_params(vehicle)
         self.integral_limit = np.ascontiguousarray(vehicle.integral_limit, dtype=float)
         self.tau_d = np.zeros(6)
@@ -282,7 +288,10 @@ class ControlLaw:
         self._scratch = (np.zeros((3, 3)), np.zeros(6), np.zeros(6), np.zeros((2, 3)),
                          np.zeros(6))
 
-    def __call__(self, eta, nu, ref_p, ref_v, ref_a, kp, kd, r_p, v_c=(0.0, 0.0, 0.0), w=None):
+    def __call__(self, eta: ArrayLike, nu: ArrayLike, ref_p: ArrayLike, ref_v: ArrayLike,
+                 ref_a: ArrayLike, kp: ArrayLike, kd: ArrayLike, r_p: ArrayLike,
+                 v_c: ArrayLike = (0.0, 0.0, 0.0),
+                 w: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Desired body wrench τ_d (6,, N and N m) and error e = η_d − η_p (6,); copies.
 
         ``eta`` NED pose, ``nu`` body velocity, ``ref_*`` the tracking point's
@@ -300,7 +309,8 @@ class ControlLaw:
                                 self.tau_d, self.err, *self._scratch)
         return self.tau_d.copy(), self.err.copy()
 
-    def integrate(self, w, err, ki, dt, saturated):
+    def integrate(self, w: ArrayLike, err: ArrayLike, ki: ArrayLike, dt: float,
+                  saturated: bool) -> np.ndarray:
         """Integral acceleration after a step (a copy): frozen when ``saturated``, clamped."""
         out = np.array(w, dtype=float)
         kernels.integrate(out, np.ascontiguousarray(err, dtype=float),
@@ -309,7 +319,7 @@ class ControlLaw:
         return out
 
 
-def tracking_error(eta, r_p, ref_p):
+def tracking_error(eta: ArrayLike, r_p: ArrayLike, ref_p: ArrayLike) -> np.ndarray:
     """Error e = η_d − η_p (6,) of body point ``r_p`` (yaw, roll, pitch wrapped)."""
     eta = np.asarray(eta, dtype=float)
     R = Rzyx(eta[3], eta[4], eta[5])  # noqa: N806
@@ -327,7 +337,7 @@ class TaskMetrics:
     exactly as ``kernels._rollout_one`` accumulates them.
     """
 
-    def __init__(self, vehicle, dt):
+    def __init__(self, vehicle: Vehicle, dt: float):
         self.thrusters = vehicle.thrusters
         self.rho = vehicle.rho
         self.dt = float(dt)
@@ -337,7 +347,7 @@ class TaskMetrics:
         self.max_error = 0.0
         self.saturated_steps = 0
 
-    def add(self, error, thrust, saturated=False):
+    def add(self, error: ArrayLike, thrust: ArrayLike, saturated: bool = False) -> None:
         """Account one control step: ``error`` (6,) η_d − η_p, actual ``thrust`` (N,) N."""
         e = np.asarray(error, dtype=float)
         e2 = float(e[0] ** 2 + e[1] ** 2 + e[2] ** 2 + (HEADING_SCALE * e[5]) ** 2)
@@ -348,7 +358,7 @@ class TaskMetrics:
         self.saturated_steps += int(bool(saturated))
 
     @property
-    def rms(self):
+    def rms(self) -> float:
         """√(ise / T), m, T = steps · dt."""
         return math.sqrt(self.ise / (self.steps * self.dt)) if self.steps else 0.0
 
@@ -378,8 +388,9 @@ class NodeChain:
         Run the fault detector and let the allocator drop what it declares.
     """
 
-    def __init__(self, vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None,
-                 detect=False):
+    def __init__(self, vehicle: Vehicle, task: Task, config: PropulsionConfig, x0: ArrayLike,
+                 thrust0: ArrayLike | None = None, perturbation: Perturbation | None = None,
+                 w0: ArrayLike | None = None, detect: bool = False):
         self.vehicle = vehicle
         self.task = task
         self.plant = Plant(vehicle, task.dt, config.azimuth, config.elevation, task.current,
@@ -395,12 +406,14 @@ class NodeChain:
         self.config = config
         self.w = np.zeros(6) if w0 is None else np.array(w0, dtype=float)
         self.metrics = TaskMetrics(vehicle, task.dt)
-        self.detections = []  # (step, index, fault)
-        self.last_command = None  # the thrust command of the last step, N
-        self.last = None  # (true error, thrust at the step's start, saturated) of the last step
+        self.detections: list[tuple[int, int, ThrusterFault]] = []  # (step, index, fault)
+        # The thrust command of the last step, N.
+        self.last_command: np.ndarray | None = None
+        # (true error, thrust at the step's start, saturated) of the last step.
+        self.last: tuple[np.ndarray, np.ndarray, bool] | None = None
         self.k = 0
 
-    def apply(self, config):
+    def apply(self, config: PropulsionConfig) -> None:
         """Reconfigure live: new servo targets and gains (no blend: the rollout's idealisation).
 
         The integral restarts from zero, as in the controller node.
@@ -409,13 +422,14 @@ class NodeChain:
         self.w = np.zeros(6)
         self.plant.set_angle_targets(config.azimuth, config.elevation)
 
-    def declare(self, index, fault):
+    def declare(self, index: int, fault: ThrusterFault) -> None:
         """Let the allocator know thruster ``index`` has ``fault`` (efficiency or stuck)."""
         p = self.plant
         self.known = self.known.with_fault(index, fault, p.azimuth[index], p.elevation[index])
         self.allocator.set_efficiency(self.known.efficiency)
 
-    def step(self, ref_p, ref_v, ref_a):
+    def step(self, ref_p: ArrayLike, ref_v: ArrayLike,
+             ref_a: ArrayLike) -> tuple[np.ndarray, bool]:
         """One control step on the reference of this step; returns (error, saturated)."""
         p, cfg = self.plant, self.config
         if self.detector is not None:
@@ -443,8 +457,10 @@ class NodeChain:
         return e, result.saturated
 
 
-def fly_task(vehicle, task, config, x0, thrust0=None, perturbation=None, w0=None,
-             estimate=None):
+def fly_task(vehicle: Vehicle, task: Task, config: PropulsionConfig, x0: ArrayLike,
+             thrust0: ArrayLike | None = None, perturbation: Perturbation | None = None,
+             w0: ArrayLike | None = None, estimate: Sequence[float] | np.ndarray | None = None
+             ) -> tuple[Plant, TaskMetrics]:
     """The node chain in-process over a whole task: what the distributed loop computes.
 
     From state ``x0`` (12,) and thrust ``thrust0`` (N,), or, when None, the

@@ -51,16 +51,21 @@ Times are sim seconds unless named ``wall``.
 """
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any, TypeAlias
 
 import numpy as np
 
-from .configuration import config_to_dict
+from .configuration import PropulsionConfig, config_to_dict
 from .control import tracking_point_pose
 from .estimation import CurrentEstimator
 from .faults import ThrusterHealth
+from .mission import Mission
+from .plan import Plan
 from .plant import TaskMetrics, tracking_error
-from .tasks import Transfer, step_problem
+from .tasks import Task, Transfer, step_problem
+from .vehicle import Vehicle
 
 PHASES = ('apply', 'settle', 'run', 'done')
 SOURCES = ('plan', 'refined', 'contingency', 'current')
@@ -71,7 +76,8 @@ SMOOTHING = 0.25  # s, time constant of the velocity the settle check reads
 REST = 1e-3  # m/s, rad/s: a reference slower than this in every DOF is at rest
 
 
-def mission_tasks(mission, control_rate_hz=0.0, task_count=0):
+def mission_tasks(mission: Mission, control_rate_hz: float = 0.0,
+                  task_count: int = 0) -> list[Task]:
     """The mission's tasks, optionally at another control rate and only the first ``task_count``.
 
     The bring-up, the supervisor and the tests all build the task list here, so
@@ -113,7 +119,7 @@ class Observation:
     elevation: np.ndarray  # (N,) rad, measured
     wall: float = math.nan  # monotonic wall s
     rtf: float = 1.0  # measured real-time factor
-    integral: np.ndarray = None  # (6,) the controller's integral acceleration, if known
+    integral: np.ndarray | None = None  # (6,) the controller's integral acceleration, if known
 
 
 @dataclass(frozen=True)
@@ -123,12 +129,12 @@ class Request:
     id: int
     kind: str  # 'lookahead' (the next task) or 'fault' (the rest of the task flying)
     task_index: int
-    task: object  # core Task at the flight rate (its current: the estimate)
-    baseline: object  # PropulsionConfig the answer must beat: seed and baseline
+    task: Task  # at the flight rate (its current: the estimate)
+    baseline: PropulsionConfig  # the answer must beat it: seed and baseline
     health: ThrusterHealth
     deadline: float  # wall s
     search_rate_hz: float
-    x0: np.ndarray = None  # (12,) or None: on the task's reference at rest
+    x0: np.ndarray | None = None  # (12,) or None: on the task's reference at rest
     wall: float = math.nan  # when the policy asked for it
     # Keep the baseline's tracking point: a refinement then moves the vehicle at a task
     # change no further than the plan does, and one applied in flight not at all.
@@ -140,7 +146,7 @@ class Answer:
     """The optimizer's answer to a Request (``score``: objectives on the request's plants)."""
 
     success: bool
-    config: object = None  # the refinement (or the baseline when nothing beat it)
+    config: PropulsionConfig | None = None  # the refinement (or the baseline when nothing beat it)
     message: str = ''
     baseline_score: float = math.nan
     refined_score: float = math.nan
@@ -151,7 +157,7 @@ class Answer:
 class Apply:
     """Send ``config``: servo setpoints and one blended controller change."""
 
-    config: object
+    config: PropulsionConfig
     source: str  # one of SOURCES
     task: str
     live: bool = False  # during a task's run (a fault) rather than at a task change
@@ -186,7 +192,7 @@ class Cancel:
 class Started:
     """Task ``record`` starts flying at this step."""
 
-    record: object
+    record: 'TaskRecord'
 
 
 @dataclass(frozen=True)
@@ -198,7 +204,7 @@ class Finished:
     reasons: tuple = ()
 
     @property
-    def exit_status(self):
+    def exit_status(self) -> int:
         """The supervisor's exit status for this verdict (EXIT_STATUS)."""
         return EXIT_STATUS[self.verdict]
 
@@ -211,6 +217,10 @@ class Note:
     text: str
 
 
+# What the policy answers an event with.
+Action: TypeAlias = Apply | SetCurrent | Ask | Cancel | Started | Finished | Note
+
+
 # -- records -------------------------------------------------------------------------
 
 
@@ -221,8 +231,8 @@ class Reconfiguration:
     task_index: int
     task: str
     trigger: str  # 'task_change', 'look_ahead' (a refinement asked ahead) or 'fault'
-    old_config: object
-    config: object = None
+    old_config: PropulsionConfig
+    config: PropulsionConfig | None = None
     source: str = 'plan'  # one of SOURCES: what flies
     success: bool = True
     applied: bool = False
@@ -240,16 +250,16 @@ class Reconfiguration:
     steps_to_apply: int = -1  # control steps from a fault's detection to its Apply
 
     @property
-    def latency(self):
+    def latency(self) -> float:
         """Wall s from the request to its answer."""
         return self.wall_answer - self.wall_request
 
     @property
-    def interruption(self):
+    def interruption(self) -> float:
         """Sim s from the trigger (task end or fault) until the configuration flew."""
         return self.t_flying - self.t_trigger
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return {'task_index': self.task_index, 'task': self.task, 'trigger': self.trigger,
                 'source': self.source, 'success': self.success, 'applied': self.applied,
@@ -273,8 +283,8 @@ class TaskRecord:
     kind: str
     steps: int
     dt: float
-    old_config: object
-    config: object = None
+    old_config: PropulsionConfig
+    config: PropulsionConfig | None = None
     source: str = 'plan'
     applied: bool = True
     message: str = ''
@@ -288,15 +298,15 @@ class TaskRecord:
     t_start: float = math.nan
     t_end: float = math.nan
     wall_start: float = math.nan
-    x0: list = None
-    thrust0: list = None
-    w0: list = None  # the controller's integral acceleration at the task start
+    x0: list[float] | None = None
+    thrust0: list[float] | None = None
+    w0: list[float] | None = None  # the controller's integral acceleration at the task start
     angle_error: float = math.nan  # rad, largest |measured - target| at the task start
-    metrics: TaskMetrics = None
+    metrics: TaskMetrics | None = None
     faults: list = field(default_factory=list)
     configs: list = field(default_factory=list)  # (t, source, name): every change in flight
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of the record."""
         m = self.metrics
         return {
@@ -366,8 +376,11 @@ class MissionPolicy:
         The rate a refinement searches at (the mission's ``search_rate_hz``).
     """
 
-    def __init__(self, vehicle, tasks, plan, settings=None, initial=None, tolerances=None,
-                 search_rate_hz=20.0):
+    def __init__(self, vehicle: Vehicle, tasks: Sequence[Task], plan: Plan,
+                 settings: PolicySettings | None = None,
+                 initial: PropulsionConfig | None = None,
+                 tolerances: Mapping[str, float] | None = None,
+                 search_rate_hz: float = 20.0):
         if not tasks:
             raise ValueError('tasks: the mission has no task to run')
         self.vehicle = vehicle
@@ -379,45 +392,47 @@ class MissionPolicy:
         self.search_rate_hz = float(search_rate_hz)
         self.health = ThrusterHealth.healthy(vehicle.thrusters.n)
         self.estimator = CurrentEstimator(vehicle)
-        self.records = []
-        self.events = []
+        self.records: list[TaskRecord] = []
+        self.events: list[Reconfiguration] = []
         self.index = -1
         self.phase = 'apply'
         self.pending = 0  # parameter changes not yet acknowledged (the node counts them)
         self.last_error = 0.0
-        self.verdict = None
+        self.verdict: Finished | None = None
         self.t = 0.0
-        self._refs = None
+        self._refs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # task.reference()
         self._i = 0
-        self._hold = None
-        self._transfer = None  # tasks.Transfer of the phases before a task's run
+        self._hold: np.ndarray | None = None
+        self._transfer: Transfer | None = None  # tasks.Transfer of the phases before a task's run
         self._eta = np.zeros(6)  # the last measured pose
         self._nu_smooth = np.zeros(6)  # the measured velocity, low-passed
-        self._target = None
+        self._target: tuple[np.ndarray, np.ndarray] | None = None  # clipped angles
         self._t_settle = 0.0
-        self._ready = {}  # task index -> (Answer, Request, Reconfiguration): refinements kept
-        self._scores = {}  # task index -> (plan's, refinement's objective) of its answer
-        self._wanted = {}  # kind -> Request not sent yet
-        self._inflight = None  # Request the optimizer works on
+        # task index -> (Answer, Request, Reconfiguration): refinements kept
+        self._ready: dict[int, tuple[Answer, Request, Reconfiguration]] = {}
+        # task index -> (plan's, refinement's objective) of its answer
+        self._scores: dict[int, tuple[float, float]] = {}
+        self._wanted: dict[str, Request] = {}  # kind -> Request not sent yet
+        self._inflight: Request | None = None  # Request the optimizer works on
         self._ids = 0
-        self._cancelled = set()  # ids of requests whose search was told to stop
+        self._cancelled: set[int] = set()  # ids of requests whose search was told to stop
         self._rtf = 1.0
         self._step = 0  # control steps seen
         self._source = 'plan'
 
     # -- queries -----------------------------------------------------------------------
     @property
-    def task(self):
+    def task(self) -> Task | None:
         """The current task (None before the first step)."""
         return self.tasks[self.index] if 0 <= self.index < len(self.tasks) else None
 
     @property
-    def record(self):
+    def record(self) -> TaskRecord | None:
         """The current task's record."""
         return self.records[-1] if self.records else None
 
     @property
-    def state(self):
+    def state(self) -> str:
         """MissionStatus state: waiting, reconfiguring, running, or the verdict."""
         if self.verdict is not None:
             return self.verdict.verdict
@@ -426,23 +441,23 @@ class MissionPolicy:
         return 'running' if self.phase == 'run' else 'reconfiguring'
 
     @property
-    def inflight(self):
+    def inflight(self) -> Request | None:
         """The Request the optimizer works on, or None."""
         return self._inflight
 
-    def task_time(self, t):
+    def task_time(self, t: float) -> float:
         """Sim s since the current task started (0 while reconfiguring)."""
         r = self.record
         return t - r.t_start if r is not None and self.phase == 'run' else 0.0
 
-    def remaining(self, t):
+    def remaining(self, t: float) -> float:
         """Sim s left of the current task's run (0 unless running)."""
         r = self.record
         if r is None or self.phase != 'run':
             return 0.0
         return max(0.0, r.t_start + r.steps * r.dt - t)
 
-    def deadline_for(self, sim_seconds):
+    def deadline_for(self, sim_seconds: float) -> float:
         """Wall s a search may take when its answer is needed in ``sim_seconds``."""
         wall = self.s.lookahead_margin * sim_seconds / max(self._rtf, 1e-3)
         return min(wall, self.s.max_deadline)
@@ -480,12 +495,13 @@ class MissionPolicy:
         return float(entry.test.get('test_worst_rms', math.nan))
 
     # -- driving -------------------------------------------------------------------------
-    def step(self, obs):
+    def step(self, obs: Observation) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray],
+                                              list[Action]]:
         """Account control step ``obs``; return (reference of the next step, actions).
 
         The reference is (pose, vel, acc), (6,) each.
         """
-        actions = []
+        actions: list[Action] = []
         self._step += 1
         dt = obs.t - self.t if self._step > 1 else 0.0
         self.t = obs.t
@@ -500,6 +516,8 @@ class MissionPolicy:
                     np.zeros(6)), actions
         if self.index < 0:
             self._begin(0, obs, actions)
+        # A task has begun (``_begin``): its record and its transfer are set.
+        assert self._transfer is not None and self.record is not None and self.task is not None
         e = None
         if self.phase != 'run':
             e = tracking_error(obs.eta, self.config.tracking_point,
@@ -514,6 +532,7 @@ class MissionPolicy:
             # and the transfer to the start run at once.
             held = obs.t - self._t_settle
             nu = self._nu_smooth
+            assert e is not None  # set above: the phase was 'apply' or 'settle' there
             # Roll and pitch are not tracked (the restoring moment holds them; a servo slew
             # rocks the RSM's pendulum for seconds): at rest is the speed and the yaw rate.
             close = (self.last_error <= self.s.start_tolerance and abs(e[5]) <= 0.05
@@ -691,9 +710,9 @@ class MissionPolicy:
             self._cancelled.add(req.id)
             actions.append(Cancel(req, why))
 
-    def answered(self, req, answer, wall=math.nan):
+    def answered(self, req: Request, answer: Answer, wall: float = math.nan) -> list[Action]:
         """The optimizer answered ``req``; returns actions."""
-        actions = []
+        actions: list[Action] = []
         if self._inflight is None or req.id != self._inflight.id:
             return actions  # given up on already
         self._inflight = None
@@ -736,6 +755,8 @@ class MissionPolicy:
             if req.task_index != self.index or self.phase != 'run':
                 ev.message = f'late: the task is over ({answer.message})'
             elif better:
+                # better: a config came back; the task of the request runs: its record is set
+                assert answer.config is not None and self.record is not None
                 ev.config, ev.source, ev.applied = answer.config, 'refined', True
                 ev.t_applied = ev.t_flying = self.t
                 self._set(answer.config)
@@ -752,9 +773,9 @@ class MissionPolicy:
         self._dispatch(actions)
         return actions
 
-    def failed(self, req, why, wall=math.nan):
+    def failed(self, req: Request, why: str, wall: float = math.nan) -> list[Action]:
         """``req`` got no answer (optimizer absent, refused, dead, timed out); returns actions."""
-        actions = []
+        actions: list[Action] = []
         if self._inflight is not None and req.id == self._inflight.id:
             self._inflight = None
         if self._wanted.get(req.kind) is req:
@@ -769,7 +790,7 @@ class MissionPolicy:
         self._dispatch(actions)
         return actions
 
-    def resend(self, wall):
+    def resend(self, wall: float) -> list[Action]:
         """The optimizer came back (a new server): the request in flight, with what is left.
 
         Returns actions: ``Ask`` of the same search with the deadline that is left
@@ -788,13 +809,14 @@ class MissionPolicy:
                                  f'it again with the {left:.1f} s left')]
 
     # -- faults --------------------------------------------------------------------------
-    def fault(self, health, t, what='', steps_since_detection=0):
+    def fault(self, health: ThrusterHealth, t: float, what: str = '',
+              steps_since_detection: int = 0) -> list[Action]:
         """The vehicle declared a thruster fault (``health`` as now known); returns actions.
 
         The contingency is applied at once, in any phase; a refinement of the rest
         of the task is asked for while the task runs.
         """
-        actions = []
+        actions: list[Action] = []
         self.health = health
         r = self.record
         if r is not None:
@@ -806,6 +828,7 @@ class MissionPolicy:
             self._cancel(self._inflight, 'computed for the old thruster health', actions)
         if self.index < 0 or self.verdict is not None:
             return actions
+        assert r is not None and self.task is not None  # a task has begun (``_begin``)
         config, source, entry = self._planned(self.index)
         ev = Reconfiguration(self.index, self.task.name, 'fault', self.config, config=config,
                              source=source, applied=True, t_trigger=t, t_applied=t,
@@ -843,7 +866,7 @@ class MissionPolicy:
                            config, health, deadline, self.search_rate_hz), actions)
         return actions
 
-    def parameters_done(self, ok, message=''):
+    def parameters_done(self, ok: bool, message: str = '') -> None:
         """A parameter change the node sent was acknowledged (or refused)."""
         self.pending = max(0, self.pending - 1)
         if not ok and self.record is not None:
@@ -873,9 +896,9 @@ class MissionPolicy:
         self.verdict = Finished(verdict, message, tuple(reasons))
         actions.append(self.verdict)
 
-    def abort(self, message):
+    def abort(self, message: str) -> Finished:
         """End the mission now as failed (e.g. the node's own checks); returns the Finished."""
-        actions = []
+        actions: list[Finished] = []
         self._finish('failed', message, actions)
         return actions[0]
 

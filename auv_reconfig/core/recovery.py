@@ -21,12 +21,19 @@ wall time and generations.
 """
 
 import math
+from collections.abc import Iterable
+from typing import cast
 
+from .configuration import PropulsionConfig
 from .faults import ThrusterFault
 from .flight import fly_mission, refiner
+from .plan import Plan
 from .plant import NodeChain, TaskMetrics
 from .policy import Apply, PolicySettings
 from .rollout import initial_state
+from .settings import OptimizerSettings
+from .tasks import Task
+from .vehicle import Vehicle
 
 STRATEGIES = ("none", "reallocate", "contingency", "refined")
 
@@ -76,8 +83,9 @@ def _policy(vehicle, task, plan, fault, fault_time, settings, rtf):
             "generations": answers[0].info.get("generations", 0) if answers else 0}
 
 
-def fly_with_fault(vehicle, task, plan, fault, fault_time, strategy, settings=None,
-                   real_time_factor=5.0):
+def fly_with_fault(vehicle: Vehicle, task: Task, plan: Plan, fault: ThrusterFault,
+                   fault_time: float, strategy: str, settings: OptimizerSettings | None = None,
+                   real_time_factor: float = 5.0) -> dict[str, float | str]:
     """Fly ``task`` with ``fault`` at ``fault_time`` s and answer by ``strategy``; a dict.
 
     ``plan``: the mission plan holding the task's configuration and contingencies;
@@ -98,8 +106,9 @@ def fly_with_fault(vehicle, task, plan, fault, fault_time, strategy, settings=No
     return info
 
 
-def recovery_table(vehicle, task, plan, thrusters, fault_fraction=0.5, settings=None,
-                   real_time_factor=5.0):
+def recovery_table(vehicle: Vehicle, task: Task, plan: Plan, thrusters: Iterable[str],
+                   fault_fraction: float = 0.5, settings: OptimizerSettings | None = None,
+                   real_time_factor: float = 5.0) -> list[dict[str, float | str]]:
     """Rows of ``fly_with_fault`` for each thruster of ``thrusters`` and each strategy."""
     rows = []
     t_fault = fault_fraction * task.total_duration()
@@ -111,7 +120,8 @@ def recovery_table(vehicle, task, plan, thrusters, fault_fraction=0.5, settings=
     return rows
 
 
-def healthy_reference(vehicle, task, config, fault_fraction=0.5):
+def healthy_reference(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+                      fault_fraction: float = 0.5) -> float:
     """RMS over the same stretch of the task without any fault (the baseline of the table)."""
     chain = NodeChain(vehicle, task, config, initial_state(task, config.tracking_point))
     ref = task.reference()
@@ -122,5 +132,7 @@ def healthy_reference(vehicle, task, config, fault_fraction=0.5):
             rest = TaskMetrics(vehicle, task.dt)
         chain.step(ref[0][k], ref[1][k], ref[2][k])
         if rest is not None:
+            assert chain.last is not None  # set by the step just taken
             rest.add(*chain.last)
-    return rest.rms
+    # rest stays None only when fault_fraction puts the stretch past the task's end.
+    return cast(TaskMetrics, rest).rms

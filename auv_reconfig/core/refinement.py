@@ -13,14 +13,25 @@ back to the caller, who keeps the plan unless the refinement wins.
 """
 
 import dataclasses
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from .cache import ResultCache
+from .configuration import PropulsionConfig
 from .designs import held
-from .optimizer import OptimizerSettings, Scorer, optimize, validating
+from .faults import ThrusterHealth
+from .objective import EnsembleFitness, Fitness
+from .optimizer import OptimizationResult, optimize
+from .policy import Answer
+from .scoring import Scorer, validating
+from .settings import OptimizerSettings
+from .tasks import Task
 from .uncertainty import Ensemble, corners
+from .vehicle import Vehicle
 
 # Lane-steps per second the flying-rate check is budgeted at (well below what two loaded
 # cores do), so the search leaves it its time inside the deadline.
@@ -32,25 +43,25 @@ CHECK_SHARE_MAX = 0.4  # of the deadline, at most
 class Refinement:
     """What ``refine`` found: the answer, and both objectives on the same plants."""
 
-    config: object  # the refinement, or the baseline when it did not win
+    config: PropulsionConfig  # the refinement, or the baseline when it did not win
     improved: bool
     baseline_score: float  # objective at the flying rate on the check plants
     refined_score: float
-    baseline_ensemble: object  # EnsembleFitness at the flying rate, check plants
-    refined_ensemble: object
-    baseline_fitness: object  # Fitness, nominal plant, flying rate
-    refined_fitness: object
-    search: object  # the OptimizationResult at the search rate
+    baseline_ensemble: EnsembleFitness  # at the flying rate, check plants
+    refined_ensemble: EnsembleFitness
+    baseline_fitness: Fitness  # nominal plant, flying rate
+    refined_fitness: Fitness
+    search: OptimizationResult  # at the search rate
     check_plants: int
     wall_time: float  # s, search and check
 
 
-def at_rate(task, rate_hz):
+def at_rate(task: Task, rate_hz: float) -> Task:
     """``task`` sampled at ``rate_hz`` (0: as it is)."""
     return task if not rate_hz else dataclasses.replace(task, dt=1.0 / float(rate_hz))
 
 
-def check_plants(vehicle, settings):
+def check_plants(vehicle: Vehicle, settings: OptimizerSettings) -> Ensemble:
     """The plants both configurations are scored on at the flying rate."""
     ens = Ensemble.draw(vehicle, settings.ensemble, settings.seed, settings.sampling)
     if validating(settings, vehicle):
@@ -59,8 +70,12 @@ def check_plants(vehicle, settings):
     return ens
 
 
-def refine(vehicle, task, baseline, settings=None, search_rate_hz=0.0, health=None, x0=None,
-           progress=None, cancel=None, cache=None, hold_tracking_point=False):
+def refine(vehicle: Vehicle, task: Task, baseline: PropulsionConfig,
+           settings: OptimizerSettings | None = None, search_rate_hz: float = 0.0,
+           health: ThrusterHealth | None = None, x0: np.ndarray | None = None,
+           progress: Callable[[int, int, int, Fitness], object] | None = None,
+           cancel: threading.Event | None = None, cache: ResultCache | None = None,
+           hold_tracking_point: bool = False) -> Refinement:
     """Refine ``baseline`` for ``task`` (at its flying rate ``task.dt``); a Refinement.
 
     The search flies the task at ``search_rate_hz`` (0: at its own rate) and
@@ -96,10 +111,8 @@ def refine(vehicle, task, baseline, settings=None, search_rate_hz=0.0, health=No
                       wall_time=time.perf_counter() - t0)
 
 
-def answer_of(ref):
+def answer_of(ref: Refinement) -> Answer:
     """The policy's Answer of a Refinement."""
-    from .policy import Answer
-
     s = ref.search
     return Answer(success=True, config=ref.config, message=(
         f'objective {ref.baseline_score:.4g} -> {ref.refined_score:.4g} on {ref.check_plants} '

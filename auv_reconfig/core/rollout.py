@@ -28,26 +28,35 @@ Metrics per lane (what the optimiser scores):
 * ``max_roll``, ``max_pitch`` (rad), ``max_error`` (m).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Literal, TypeAlias, cast, overload
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kernels
 from .allocation import allocation_matrices
 from .configuration import PropulsionConfig, genome_size
 from .faults import ThrusterHealth
-from .kernels import LaneParams, TaskRef
+from .kernels import LaneParams, TaskRef, Truth
 from .math3d import Rzyx, Tzyx, wrap_angle
 from .packs import HEADING_SCALE, control_params, plant_params
+from .tasks import Task
 from .thrusters import control_matrix
 from .uncertainty import Ensemble, Perturbation
+from .vehicle import Vehicle
 
 __all__ = ["HEADING_SCALE", "BatchResult", "Rollout", "Trace", "genome_matrix",
            "initial_state", "reference_rollout", "simulate"]
 
 
-def genome_matrix(configs, n):
+# Candidates of a rollout: one configuration, a sequence of them, or genome rows (P, 2N + 21).
+_Candidates: TypeAlias = PropulsionConfig | Sequence[PropulsionConfig] | np.ndarray
+
+
+def genome_matrix(configs: _Candidates, n: int) -> np.ndarray:
     """Stack configurations (or genome rows) into a (P, 2N + 21) array."""
     if isinstance(configs, PropulsionConfig):
         configs = [configs]
@@ -61,7 +70,7 @@ def genome_matrix(configs, n):
     return x
 
 
-def initial_state(task, r_p):
+def initial_state(task: Task, r_p: ArrayLike) -> np.ndarray:
     """State (η, ν) that puts the tracking point ``r_p`` on the task reference where it starts.
 
     That is t = ``task.start_time`` (0 for a whole task). ``r_p`` may be (3,) or
@@ -95,15 +104,15 @@ class BatchResult:
     steps_done: np.ndarray
     final: np.ndarray  # (L, 12 + N + 6) last state (η, ν, T, w)
     duration: float  # s
-    rms_origin: np.ndarray = None
-    rms_bow: np.ndarray = None
-    max_roll: np.ndarray = None  # rad
-    max_pitch: np.ndarray = None  # rad
-    max_error: np.ndarray = None  # m
+    rms_origin: np.ndarray | None = None
+    rms_bow: np.ndarray | None = None
+    max_roll: np.ndarray | None = None  # rad
+    max_pitch: np.ndarray | None = None  # rad
+    max_error: np.ndarray | None = None  # m
     members: int = 1
-    stopped: np.ndarray = None  # stopped from outside (deadline, cancel): do not count
+    stopped: np.ndarray | None = None  # stopped from outside (deadline, cancel): do not count
 
-    def grid(self, values):
+    def grid(self, values: ArrayLike) -> np.ndarray:
         """``values`` (L,) as (P, K): one row per candidate, one column per ensemble member."""
         return np.asarray(values).reshape(-1, self.members)
 
@@ -125,7 +134,9 @@ class Trace:
     result: BatchResult
 
 
-def lane_params(vehicle, x, ensemble, health, known, x0, thrust0=None, w0=None, angles0=None):
+def lane_params(vehicle: Vehicle, x: np.ndarray, ensemble: Ensemble, health: ThrusterHealth,
+                known: ThrusterHealth, x0: np.ndarray, thrust0: ArrayLike | None = None,
+                w0: ArrayLike | None = None, angles0: ArrayLike | None = None) -> LaneParams:
     """The kernels' LaneParams for genome rows ``x`` (P, G) on ``ensemble`` (K members).
 
     ``health`` is the truth (angles the thrusters really hold, efficiencies),
@@ -187,7 +198,7 @@ class Rollout:
     ``"auto"`` (the vectorised one when it is there). Both compute the same.
     """
 
-    def __init__(self, vehicle, task, parallel=True, kernel="auto"):
+    def __init__(self, vehicle: Vehicle, task: Task, parallel: bool = True, kernel: str = "auto"):
         self.vehicle = vehicle
         self.task = task
         self.nominal = plant_params(vehicle)
@@ -200,14 +211,14 @@ class Rollout:
         if kernel not in ("auto", "scalar", "vector"):
             raise ValueError(f"kernel: must be auto, scalar or vector, got {kernel!r}")
         self.kernel = _kernel_default() if kernel == "auto" else kernel
-        self._truths = {}
+        self._truths: dict[int, tuple[Ensemble, Truth]] = {}
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         """Control steps of the task."""
         return self.ref.ref_p.shape[0]
 
-    def truth(self, ensemble):
+    def truth(self, ensemble: Ensemble) -> Truth:
         """The kernels' Truth of ``ensemble`` for this task (cached per ensemble)."""
         key = id(ensemble)
         hit = self._truths.get(key)
@@ -215,9 +226,27 @@ class Rollout:
             hit = self._truths[key] = (ensemble, ensemble.truth(self.vehicle, self.task))
         return hit[1]
 
-    def run(self, configs, x0=None, log_index=-1, ise_limit=np.inf, ensemble=None,
-            health=None, known_health=None, thrust0=None, w0=None, angles0=None,
-            stop=None):
+    @overload
+    def run(self, configs: _Candidates, x0: ArrayLike | None = ...,
+            log_index: Literal[-1] = ..., ise_limit: float = ...,
+            ensemble: Ensemble | None = ..., health: ThrusterHealth | None = ...,
+            known_health: ThrusterHealth | None = ..., thrust0: ArrayLike | None = ...,
+            w0: ArrayLike | None = ..., angles0: ArrayLike | None = ...,
+            stop: np.ndarray | None = ...) -> BatchResult: ...
+    @overload
+    def run(self, configs: _Candidates, x0: ArrayLike | None = ..., log_index: int = ...,
+            ise_limit: float = ..., ensemble: Ensemble | None = ...,
+            health: ThrusterHealth | None = ..., known_health: ThrusterHealth | None = ...,
+            thrust0: ArrayLike | None = ..., w0: ArrayLike | None = ...,
+            angles0: ArrayLike | None = ..., stop: np.ndarray | None = ...
+            ) -> BatchResult | Trace: ...
+
+    def run(self, configs: _Candidates, x0: ArrayLike | None = None, log_index: int = -1,
+            ise_limit: float = np.inf, ensemble: Ensemble | None = None,
+            health: ThrusterHealth | None = None, known_health: ThrusterHealth | None = None,
+            thrust0: ArrayLike | None = None, w0: ArrayLike | None = None,
+            angles0: ArrayLike | None = None, stop: np.ndarray | None = None
+            ) -> BatchResult | Trace:
         """Simulate candidates (configurations or genome rows) on every ensemble member.
 
         ``x0`` (12,) or (P, 12) is the initial (η, ν); by default each candidate
@@ -277,7 +306,7 @@ class Rollout:
             return result
         return self._trace(result, logs, log_index)
 
-    def _result(self, out, final, members):
+    def _result(self, out: np.ndarray, final: np.ndarray, members: int) -> BatchResult:
         duration = self.steps * self.task.dt
         done = out[:, kernels.OUT_DONE]
         status = out[:, kernels.OUT_STATUS]
@@ -300,7 +329,7 @@ class Rollout:
             stopped=status == kernels.STATUS_STOPPED,
         )
 
-    def _trace(self, result, logs, c):
+    def _trace(self, result: BatchResult, logs: tuple[np.ndarray, ...], c: int) -> Trace:
         log_x, log_u, log_tau_d, log_tau, log_err, log_sat = logs
         k = int(result.steps_done[c])
         n = self.vehicle.thrusters.n
@@ -310,14 +339,21 @@ class Rollout:
                      reference=self.ref.ref_p[:k], result=result)
 
 
-def simulate(vehicle, task, config, x0=None, **kwargs):
+def simulate(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+             x0: ArrayLike | None = None, **kwargs: Any) -> Trace:
     """Trace of one configuration on one task (``Rollout.run`` keywords pass through)."""
-    return Rollout(vehicle, task, parallel=False, kernel="scalar").run(
-        [config], x0=x0, log_index=0, **kwargs)
+    # With log_index 0 (>= 0) run returns the lane's Trace, never a BatchResult.
+    return cast(Trace, Rollout(vehicle, task, parallel=False, kernel="scalar").run(
+        [config], x0=x0, log_index=0, **kwargs))
 
 
-def reference_rollout(vehicle, task, config, x0=None, steps=None, perturbation=None,
-                      health=None, known_health=None, noise=None, angles0=None):
+def reference_rollout(vehicle: Vehicle, task: Task, config: PropulsionConfig,
+                      x0: ArrayLike | None = None, steps: int | None = None,
+                      perturbation: Perturbation | None = None,
+                      health: ThrusterHealth | None = None,
+                      known_health: ThrusterHealth | None = None,
+                      noise: np.ndarray | None = None,
+                      angles0: ArrayLike | None = None) -> tuple[float, float, np.ndarray]:
     """The same closed loop in plain numpy, one vehicle, one step at a time: the oracle.
 
     Uses ``vehicle.dynamics`` and ``control.computed_torque`` (matrix form) on

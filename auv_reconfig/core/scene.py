@@ -18,12 +18,18 @@ how the shipped vehicle files size their inertia in the first place.
 """
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .faults import ThrusterHealth
 from .math3d import Rzyx
+from .tasks import Task
 from .thrusters import directions
+from .vehicle import Vehicle
 
 ARROW_M_PER_N = 0.02  # m of arrow per N of thrust: 0.8 m at the RSM's 40 N
 HEALTH_COLORS = {  # RGBA 0..1
@@ -60,16 +66,16 @@ class Shape:
     ns: str
     id: int
     kind: str
-    position: tuple = (0.0, 0.0, 0.0)
-    orientation: tuple = (0.0, 0.0, 0.0, 1.0)
-    scale: tuple = (1.0, 1.0, 1.0)
-    color: tuple = (1.0, 1.0, 1.0, 1.0)
-    points: np.ndarray = field(default=None, compare=False)
+    position: tuple[float, ...] = (0.0, 0.0, 0.0)
+    orientation: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)
+    scale: tuple[float, ...] = (1.0, 1.0, 1.0)
+    color: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    points: np.ndarray | None = field(default=None, compare=False)
     text: str = ""
     frame: str = "world_ned"
 
 
-def quaternion_from_matrix(R):  # noqa: N803 - Fossen's symbol
+def quaternion_from_matrix(R: ArrayLike) -> tuple[float, ...]:  # noqa: N803 - Fossen's symbol
     """Unit quaternion (x, y, z, w) of rotation matrix ``R`` (3, 3), w >= 0."""
     R = np.asarray(R, dtype=float)  # noqa: N806
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -85,12 +91,12 @@ def quaternion_from_matrix(R):  # noqa: N803 - Fossen's symbol
     else:
         s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
         q = ((R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s)
-    q = np.asarray(q)
-    q = q / np.linalg.norm(q)
-    return tuple(float(v) for v in (q if q[3] >= 0 else -q))
+    u = np.asarray(q)
+    u = u / np.linalg.norm(u)
+    return tuple(float(v) for v in (u if u[3] >= 0 else -u))
 
 
-def hull_semi_axes(vehicle):
+def hull_semi_axes(vehicle: Vehicle) -> tuple[float, ...]:
     """Semi-axes (a, b, c) of the vehicle's inertia ellipsoid, m (module docstring).
 
     From the inertia about the CG (``vehicle.inertia``, kg m²) and the mass (kg).
@@ -101,7 +107,7 @@ def hull_semi_axes(vehicle):
     return tuple(float(v) for v in np.sqrt(np.maximum(s2, MIN_HULL_AXIS**2)))
 
 
-def thruster_health_states(health, n):
+def thruster_health_states(health: ThrusterHealth | None, n: int) -> list[str]:
     """Per thruster ``ok``, ``weak`` (efficiency below 1), ``stuck`` (servo) or ``dead``."""
     if health is None:
         return ["ok"] * n
@@ -113,7 +119,8 @@ def thruster_health_states(health, n):
     return out
 
 
-def thrust_arrows(vehicle, eta, azimuth, elevation, thrust, k=ARROW_M_PER_N):
+def thrust_arrows(vehicle: Vehicle, eta: ArrayLike, azimuth: ArrayLike, elevation: ArrayLike,
+                  thrust: ArrayLike, k: float = ARROW_M_PER_N) -> tuple[np.ndarray, np.ndarray]:
     """(start, end) of every thruster's arrow in NED, shapes (N, 3) each, m.
 
     ``eta`` (6,) is the body pose (m, rad), ``azimuth``/``elevation`` (N,) rad the
@@ -128,7 +135,9 @@ def thrust_arrows(vehicle, eta, azimuth, elevation, thrust, k=ARROW_M_PER_N):
     return start, end
 
 
-def vehicle_shapes(vehicle, eta, azimuth, elevation, thrust, health=None, k=ARROW_M_PER_N):
+def vehicle_shapes(vehicle: Vehicle, eta: ArrayLike, azimuth: ArrayLike, elevation: ArrayLike,
+                   thrust: ArrayLike, health: ThrusterHealth | None = None,
+                   k: float = ARROW_M_PER_N) -> list[Shape]:
     """The hull, each thruster (a ball coloured by health) and its thrust arrow.
 
     Namespaces: ``hull`` (id 0), ``thruster`` and ``thrust`` (id i per thruster, in
@@ -153,7 +162,8 @@ def vehicle_shapes(vehicle, eta, azimuth, elevation, thrust, health=None, k=ARRO
     return shapes
 
 
-def tracking_shapes(eta, tracking_point, reference):
+def tracking_shapes(eta: ArrayLike, tracking_point: ArrayLike,
+                    reference: ArrayLike) -> list[Shape]:
     """The configuration's tracking point on the vehicle, its reference, the error between.
 
     ``eta`` (6,) body pose; ``tracking_point`` (3,) body m; ``reference`` (3,) NED m.
@@ -170,7 +180,7 @@ def tracking_shapes(eta, tracking_point, reference):
                   color=TRACKING_POINT_COLOR, points=np.array([p, ref]))]
 
 
-def turbine_shapes(turbine, segments=48):
+def turbine_shapes(turbine: Mapping[str, Any], segments: int = 48) -> list[Shape]:
     """Rotor disc (rim and three blades), nacelle and tower of a mission's ``turbine:``.
 
     ``turbine`` is the mission file's block (``hub`` NED m, ``rotor_radius`` m,
@@ -205,14 +215,15 @@ def turbine_shapes(turbine, segments=48):
     ]
 
 
-def reference_polyline(task, spacing=0.25):
+def reference_polyline(task: Task, spacing: float = 0.25) -> np.ndarray:
     """Points (K, 3) NED m of a task's reference path, about ``spacing`` s apart."""
     total = task.total_duration()
     n = max(2, int(math.ceil(total / spacing)) + 1)
     return task.reference(np.linspace(0.0, total, n))[0][:, :3]
 
 
-def mission_shapes(tasks, turbine=None, active=None):
+def mission_shapes(tasks: Iterable[Task], turbine: Mapping[str, Any] | None = None,
+                   active: int | None = None) -> list[Shape]:
     """The mission's structure: turbine, every task's reference path, waypoints, labels.
 
     ``tasks`` the tasks in order; ``active`` the index of the task flying (drawn
@@ -244,7 +255,7 @@ class Trail:
     mission keeps its whole path at a coarser resolution in bounded memory.
     """
 
-    def __init__(self, spacing=0.05, limit=2000):
+    def __init__(self, spacing: float = 0.05, limit: int = 2000):
         if not spacing > 0:
             raise ValueError(f"spacing: must be > 0 m, got {spacing}")
         if limit < 4:
@@ -252,9 +263,9 @@ class Trail:
         self.spacing = float(spacing)
         self.limit = int(limit)
         self.generation = 0  # counts the decimations (and clears): points were dropped
-        self._points = []
+        self._points: list[np.ndarray] = []
 
-    def add(self, p):
+    def add(self, p: ArrayLike) -> bool:
         """Append position ``p`` (3,) NED m when it is ``spacing`` from the last one."""
         p = np.asarray(p, dtype=float)[:3]
         if self._points and np.linalg.norm(p - self._points[-1]) < self.spacing:
@@ -266,23 +277,25 @@ class Trail:
             self.generation += 1
         return True
 
-    def clear(self):
+    def clear(self) -> None:
         """Forget the path (after a reset)."""
         self._points = []
         self.generation += 1
 
     @property
-    def points(self):
+    def points(self) -> np.ndarray:
         """The kept points, (K, 3) NED m."""
         return np.array(self._points).reshape(-1, 3)
 
-    def shape(self):
+    def shape(self) -> Shape:
         """The path as a line strip (namespace ``path``, id 0)."""
         return Shape("path", 0, "line_strip", scale=(0.04, 0, 0), color=TRAIL_COLOR,
                      points=self.points)
 
 
-def thruster_frames(vehicle, azimuth, elevation):
+def thruster_frames(vehicle: Vehicle, azimuth: Sequence[float] | np.ndarray,
+                    elevation: Sequence[float] | np.ndarray
+                    ) -> list[tuple[str, tuple[float, ...], tuple[float, ...]]]:
     """Per thruster (name, position (3,) body m, quaternion (x, y, z, w)) of its frame.
 
     The thruster frame's x axis is the thrust direction d_i: its rotation from the
@@ -299,6 +312,6 @@ def thruster_frames(vehicle, azimuth, elevation):
     return out
 
 
-def body_quaternion(eta):
+def body_quaternion(eta: Sequence[float] | np.ndarray) -> tuple[float, ...]:
     """Quaternion (x, y, z, w) of the body attitude R(Θ) of pose ``eta`` (6,)."""
     return quaternion_from_matrix(Rzyx(eta[3], eta[4], eta[5]))

@@ -5,9 +5,12 @@ vehicle, mission or configuration file fails with one clear sentence, e.g.
 ``config/vehicles/rsm.yaml: mass: must be > 0, got -3.0``.
 """
 
+import builtins
 import math
 import re
+from collections.abc import Collection
 from pathlib import Path
+from typing import Any, NoReturn
 
 import yaml
 
@@ -17,7 +20,8 @@ from .files import YAML_LIMIT, FileRefused, read_bytes
 class ConfigError(ValueError):
     """A configuration value is missing, of the wrong type or out of range."""
 
-    def __init__(self, source, field, message, value=None, has_value=False):
+    def __init__(self, source: str | Path, field: str, message: str, value: object = None,
+                 has_value: bool = False):
         self.source = str(source)
         self.field = field
         self.value = value
@@ -57,7 +61,7 @@ def _construct_mapping(loader, node, deep=False):
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
-def parse_yaml(text, source=""):
+def parse_yaml(text: str, source: str | Path = "") -> Any:
     """YAML text -> data with this project's rules (duplicates refused, 1e-3 a number)."""
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
@@ -69,7 +73,7 @@ def parse_yaml(text, source=""):
         raise ConfigError(source, "file", f"is not valid YAML{at}{why}") from None
 
 
-def read_text_file(path, what="YAML file", limit=YAML_LIMIT):
+def read_text_file(path: str | Path, what: str = "YAML file", limit: int = YAML_LIMIT) -> str:
     """The UTF-8 text of ``path``, read through ``files.read_bytes``; ConfigError names it.
 
     A regular file of at most ``limit`` bytes (``files.YAML_LIMIT``), not binary,
@@ -89,7 +93,7 @@ def read_text_file(path, what="YAML file", limit=YAML_LIMIT):
                           f"offset {exc.start})") from None
 
 
-def load_yaml(path):
+def load_yaml(path: str | Path) -> dict[Any, Any]:
     """Read a YAML file whose top level is a mapping; errors name the file.
 
     Every YAML input of the project (vehicle, mission, study, configuration, plan)
@@ -106,27 +110,30 @@ def load_yaml(path):
 class Fields:
     """A view of one YAML mapping that knows where it sits (file and dotted path)."""
 
-    def __init__(self, data, source="", prefix=""):
+    # Annotations after the methods str, float and int name the builtins builtins.str etc.:
+    # in this class body those names are the methods.
+
+    def __init__(self, data: object, source: str | Path = "", prefix: str = ""):
         if not isinstance(data, dict):
             raise ConfigError(source, prefix or "file", "must be a mapping", data, True)
         self.data = data
         self.source = str(source)
         self.prefix = prefix
 
-    def name(self, key):
+    def name(self, key: object) -> str:
         """Dotted field name of ``key`` inside this mapping."""
         return f"{self.prefix}.{key}" if self.prefix else str(key)
 
-    def error(self, key, message, value=_MISSING):
+    def error(self, key: object, message: str, value: object = _MISSING) -> ConfigError:
         """A ConfigError for ``key``; pass ``value`` to quote it."""
         return ConfigError(self.source, self.name(key), message, None if value is _MISSING
                            else value, value is not _MISSING)
 
-    def has(self, key):
+    def has(self, key: str) -> bool:
         """True when ``key`` is present."""
         return key in self.data
 
-    def raw(self, key, default=_MISSING):
+    def raw(self, key: str, default: object = _MISSING) -> Any:
         """The value at ``key``; missing without default raises."""
         if key in self.data:
             return self.data[key]
@@ -134,14 +141,14 @@ class Fields:
             raise self.error(key, "is required")
         return default
 
-    def sub(self, key, default=_MISSING):
+    def sub(self, key: str, default: object = _MISSING) -> "Fields":
         """The mapping at ``key`` as a Fields view."""
         value = self.raw(key, {} if default is not _MISSING else _MISSING)
         if not isinstance(value, dict):
             raise self.error(key, "must be a mapping", value)
         return Fields(value, self.source, self.name(key))
 
-    def items(self, key, default=_MISSING):
+    def items(self, key: str, default: object = _MISSING) -> list["Fields"]:
         """The list of mappings at ``key`` as Fields views."""
         value = self.raw(key, default)
         if not isinstance(value, list):
@@ -150,7 +157,8 @@ class Fields:
                 else _raise(self.error(f"{key}[{i}]", "must be a mapping", v))
                 for i, v in enumerate(value)]
 
-    def str(self, key, default=_MISSING, choices=None):
+    def str(self, key: str, default: object = _MISSING,
+            choices: Collection[str] | None = None) -> str:
         """A string field, optionally one of ``choices``."""
         value = self.raw(key, default)
         if not isinstance(value, str):
@@ -159,17 +167,21 @@ class Fields:
             raise self.error(key, f"must be one of {', '.join(choices)}", value)
         return value
 
-    def float(self, key, default=_MISSING, lo=None, hi=None, lo_open=False):
+    def float(self, key: builtins.str, default: object = _MISSING, lo: float | None = None,
+              hi: float | None = None, lo_open: bool = False) -> float:
         """A finite number, with optional bounds (``lo_open`` makes ``lo`` strict)."""
         value = self.raw(key, default)
         return check_float(value, self.source, self.name(key), lo, hi, lo_open)
 
-    def int(self, key, default=_MISSING, lo=None, hi=None):
+    def int(self, key: builtins.str, default: object = _MISSING,
+            lo: builtins.float | None = None, hi: builtins.float | None = None) -> builtins.int:
         """An integer field with optional bounds (``1e3`` and ``64.0`` mean 1000 and 64)."""
         value = self.raw(key, default)
         return check_int(value, self.source, self.name(key), lo, hi)
 
-    def vector(self, key, n, default=_MISSING, lo=None, hi=None):
+    def vector(self, key: builtins.str, n: builtins.int, default: object = _MISSING,
+               lo: builtins.float | None = None, hi: builtins.float | None = None
+               ) -> tuple[builtins.float, ...]:
         """A list of ``n`` finite numbers (tuple of floats)."""
         value = self.raw(key, default)
         if not isinstance(value, (list, tuple)) or len(value) != n:
@@ -177,7 +189,7 @@ class Fields:
         return tuple(check_float(v, self.source, f"{self.name(key)}[{i}]", lo, hi)
                      for i, v in enumerate(value))
 
-    def reject_unknown(self, allowed):
+    def reject_unknown(self, allowed: Collection[builtins.str]) -> None:
         """Raise on keys not in ``allowed``: a misspelt field must not be silently ignored."""
         for key in self.data:
             if key not in allowed:
@@ -185,11 +197,12 @@ class Fields:
                 raise self.error(key, f"is not a known field (known: {known})")
 
 
-def _raise(exc):
+def _raise(exc: Exception) -> NoReturn:
     raise exc
 
 
-def check_float(value, source, field, lo=None, hi=None, lo_open=False):
+def check_float(value: object, source: str | Path, field: str, lo: float | None = None,
+                hi: float | None = None, lo_open: bool = False) -> float:
     """Validate one number; bools and strings are refused."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(source, field, "must be a number", value, True)
@@ -203,7 +216,8 @@ def check_float(value, source, field, lo=None, hi=None, lo_open=False):
     return value
 
 
-def check_int(value, source, field, lo=None, hi=None):
+def check_int(value: object, source: str | Path, field: str, lo: float | None = None,
+              hi: float | None = None) -> int:
     """Validate one integer; a float with an integral value (``1e3``) is taken as one."""
     if isinstance(value, float) and math.isfinite(value) and value.is_integer():
         value = int(value)

@@ -11,7 +11,7 @@
 * Uniform random search.
 
 All spend a fixed number of evaluations through the same batched rollout and
-the same objective J as the GA (``optimizer.Scorer``, robust when the settings
+the same objective J as the GA (``scoring.Scorer``, robust when the settings
 ask for an ensemble), from the same warm start, so a comparison at equal
 evaluation budget measures the search strategy alone. Each returns
 (best J, best-so-far J after every evaluation).
@@ -23,7 +23,11 @@ import cma
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from .optimizer import OptimizerSettings, Scorer
+from .configuration import PropulsionConfig
+from .scoring import Scorer
+from .settings import OptimizerSettings
+from .tasks import Task
+from .vehicle import Vehicle
 
 
 class _Budget:
@@ -61,7 +65,9 @@ class _Budget:
         return self.best, np.array(self.trace)
 
 
-def random_search(vehicle, task, current, evaluations, batch=64, seed=0, settings=None):
+def random_search(vehicle: Vehicle, task: Task, current: PropulsionConfig, evaluations: int,
+                  batch: int = 64, seed: int = 0,
+                  settings: OptimizerSettings | None = None) -> tuple[float, np.ndarray]:
     """Best J found by uniform sampling (the warm start first); (best J, trace)."""
     f = _Budget(vehicle, task, current, evaluations, settings)
     rng = np.random.default_rng(seed)
@@ -75,8 +81,9 @@ def random_search(vehicle, task, current, evaluations, batch=64, seed=0, setting
     return f.result()
 
 
-def cmaes_search(vehicle, task, current, evaluations, seed=0, settings=None, sigma0=0.3,
-                 popsize=None):
+def cmaes_search(vehicle: Vehicle, task: Task, current: PropulsionConfig, evaluations: int,
+                 seed: int = 0, settings: OptimizerSettings | None = None, sigma0: float = 0.3,
+                 popsize: int | None = None) -> tuple[float, np.ndarray]:
     """Best J found by IPOP-CMA-ES (default λ, doubling on restart); (best J, trace)."""
     f = _Budget(vehicle, task, current, evaluations, settings)
     rng = np.random.default_rng(seed)
@@ -96,7 +103,9 @@ def cmaes_search(vehicle, task, current, evaluations, seed=0, settings=None, sig
     return f.result()
 
 
-def de_search(vehicle, task, current, evaluations, seed=0, settings=None):
+def de_search(vehicle: Vehicle, task: Task, current: PropulsionConfig, evaluations: int,
+              seed: int = 0,
+              settings: OptimizerSettings | None = None) -> tuple[float, np.ndarray]:
     """Best J found by scipy's differential evolution at its defaults; (best J, trace)."""
     f = _Budget(vehicle, task, current, evaluations, settings)
     pop = 15 * f.dim

@@ -71,9 +71,11 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,10 +83,12 @@ from .configuration import config_to_dict
 from .designs import optimize_static, score_design, test_set
 from .files import YAML_LIMIT, read_bytes
 from .mission import load_mission
-from .optimizer import Scorer, optimize
+from .optimizer import optimize
 from .schema import ConfigError, Fields, check_int, load_yaml
+from .scoring import Scorer
 from .settings import ALGORITHMS, BUDGET_LIMITS, VALIDATION, OptimizerSettings
-from .uncertainty import SensorNoise
+from .uncertainty import SensorNoise, Uncertainty
+from .vehicle import Vehicle
 
 COMPUTE = ("baseline", "reconfigured", "static", "robustness")
 DESIGNS = ("baseline", "reconfigured", "static")
@@ -115,7 +119,7 @@ class Axis:
     along: str = ""
 
     @property
-    def numeric(self):
+    def numeric(self) -> bool:
         """True when the values are numbers (plotted on a numeric axis)."""
         return self.kind not in ("vehicle", "algorithm")
 
@@ -136,7 +140,7 @@ class PointProblem:
 
     point: Point
     study_hash: str
-    vehicle: object
+    vehicle: Vehicle
     tasks: tuple
     settings: OptimizerSettings
     draws: int
@@ -162,7 +166,7 @@ class Study:
     missions: dict = field(default_factory=dict, compare=False, repr=False)
 
     @cached_property
-    def study_hash(self):
+    def study_hash(self) -> str:
         """Hash of what every point's result depends on besides its axis values."""
         common = {"seed": self.seed, "settings": dataclasses.asdict(self.settings),
                   "draws": self.draws, "compute": list(self.compute),
@@ -171,40 +175,40 @@ class Study:
         return hashlib.sha256(canonical(common).encode()).hexdigest()[:16]
 
     @property
-    def size(self):
+    def size(self) -> int:
         """Number of points of the grid."""
         return math.prod(len(a.values) for a in self.axes)
 
-    def points(self):
+    def points(self) -> list[Point]:
         """Every point of the grid, the first axis varying slowest."""
         names = [a.name for a in self.axes]
         return [make_point(self.seed, dict(zip(names, combo, strict=True)))
                 for combo in itertools.product(*(a.values for a in self.axes))]
 
-    def axis(self, name):
+    def axis(self, name: str) -> Axis:
         """The axis called ``name``."""
         for a in self.axes:
             if a.name == name:
                 return a
         raise KeyError(f"study {self.name!r} has no axis {name!r}")
 
-    def problems(self):
+    def problems(self) -> list[PointProblem]:
         """A PointProblem per point; ValueError naming the axis if a point is not valid."""
         return [resolve(self, p) for p in self.points()]
 
 
-def canonical(data):
+def canonical(data: object) -> str:
     """Canonical JSON text of ``data``: sorted keys, no spaces."""
     return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
 
-def point_seed(study_seed, key):
+def point_seed(study_seed: int, key: str) -> int:
     """The GA seed of the point with canonical ``key``: 31 bits of SHA-256(study seed | key)."""
     digest = hashlib.sha256(f"{int(study_seed)}|{key}".encode()).digest()
     return int.from_bytes(digest[:4], "big") >> 1
 
 
-def make_point(study_seed, values):
+def make_point(study_seed: int, values: Mapping[str, object]) -> Point:
     """The Point of axis ``values`` (name: canonical value) in a study of ``study_seed``."""
     key = canonical(values)
     return Point(values=dict(values), key=key,
@@ -320,7 +324,7 @@ def _digest(path):
     return hashlib.sha256(read_bytes(path, YAML_LIMIT, "YAML file")).hexdigest()[:16]
 
 
-def load_study(path):
+def load_study(path: str | Path) -> Study:
     """Read and validate a study file; its mission and vehicle files are loaded too.
 
     Raises ConfigError (a ValueError) naming the file, the field and the value.
@@ -398,7 +402,7 @@ def load_study(path):
 # -- a point's vehicle, tasks and settings -------------------------------------------------
 
 
-def scaled_uncertainty(u, scale):
+def scaled_uncertainty(u: Uncertainty, scale: float) -> Uncertainty:
     """Block ``u`` with every half-width times ``scale``; ValueError if it gets too wide."""
     groups = {g: getattr(u, g) * scale for g in ("added_mass", "linear_damping",
                                                   "quadratic_damping", "mass",
@@ -415,7 +419,8 @@ def scaled_uncertainty(u, scale):
     return dataclasses.replace(u, current_error=err, sensor_noise=noise, **groups)
 
 
-def shifted_thrusters(vehicle, thrusters, along, shift):
+def shifted_thrusters(vehicle: Vehicle, thrusters: Iterable[str], along: str,
+                      shift: float) -> Vehicle:
     """``vehicle`` with the named thrusters moved by ``shift`` m along body ``along``."""
     ts = vehicle.thrusters
     pos = np.array(ts.positions, dtype=float)
@@ -428,7 +433,8 @@ def shifted_thrusters(vehicle, thrusters, along, shift):
     return dataclasses.replace(vehicle, thrusters=dataclasses.replace(ts, positions=pos))
 
 
-def current(task_current, speed=None, direction_deg=None):
+def current(task_current: Sequence[float] | np.ndarray, speed: float | None = None,
+            direction_deg: float | None = None) -> tuple[float, float, float]:
     """A task's current (NED, m/s) with its horizontal speed and/or heading replaced."""
     c = np.asarray(task_current, dtype=float)
     h = math.hypot(c[0], c[1])
@@ -440,7 +446,7 @@ def current(task_current, speed=None, direction_deg=None):
     return (h * math.cos(heading), h * math.sin(heading), float(c[2]))
 
 
-def resolve(study, point):
+def resolve(study: Study, point: Point) -> PointProblem:
     """The PointProblem of ``point``: its vehicle, tasks and settings, built here."""
     v = point.values
     kinds = {a.name: a for a in study.axes}
@@ -471,7 +477,7 @@ def resolve(study, point):
 # -- one point's figures -------------------------------------------------------------------
 
 
-def plain(data):
+def plain(data: object) -> Any:
     """``data`` with numpy scalars and arrays as Python numbers and lists (JSON-ready)."""
     if isinstance(data, dict):
         return {str(k): plain(v) for k, v in data.items()}
@@ -501,7 +507,8 @@ def _row(vehicle, task, config, settings, tests):
     return row
 
 
-def mission_figures(rows, durations):
+def mission_figures(rows: Mapping[str, Mapping[str, Any]],
+                    durations: Mapping[str, float]) -> dict[str, float]:
     """A design's mission figures from its per-task ``rows`` and task ``durations`` (s).
 
     ``objective``: sum of the tasks' nominal objectives; ``rms``: the mission's
@@ -525,7 +532,7 @@ def mission_figures(rows, durations):
     return out
 
 
-def solve(problem):
+def solve(problem: PointProblem) -> dict[str, Any]:
     """Compute one point (on a worker); returns its JSON-ready result.
 
     Deterministic: the result depends on ``problem`` alone (its settings carry
@@ -546,7 +553,7 @@ def solve(problem):
         chosen["static"] = {t.name: r.best for t in tasks}
         evaluations["static"] = r.evaluations
     durations = {t.name: t.steps * t.dt for t in tasks}
-    designs = {}
+    designs: dict[str, dict[str, Any]] = {}
     for d, configs in chosen.items():
         rows = {t.name: _row(vehicle, t, configs[t.name], settings, tests) for t in tasks}
         designs[d] = {"tasks": rows, "mission": mission_figures(rows, durations)}
@@ -563,29 +570,29 @@ def solve(problem):
 # -- across points -------------------------------------------------------------------------
 
 
-def main_design(compute):
+def main_design(compute: Collection[str]) -> str:
     """The design a summary ranks points by: reconfigured, else static, else baseline."""
     return next(d for d in ("reconfigured", "static", "baseline") if d in compute)
 
 
-def tracking_energy(compute):
+def tracking_energy(compute: Collection[str]) -> tuple[str, str]:
     """The (tracking, energy) figure names of the Pareto front: on the test set if scored."""
     return ("test_mean_rms", "test_energy") if "robustness" in compute else ("rms", "energy")
 
 
-def figure(result, design, name):
+def figure(result: Mapping[str, Any], design: str, name: str) -> float:
     """Mission figure ``name`` of ``design`` in a point's ``result`` (NaN if absent)."""
     d = result["designs"].get(design)
     return float(d["mission"].get(name, math.nan)) if d is not None else math.nan
 
 
-def gain(result):
+def gain(result: Mapping[str, Any]) -> float:
     """Relative objective gain of per-task reconfiguration over the best static design."""
     r, s = figure(result, "reconfigured", "objective"), figure(result, "static", "objective")
     return 1.0 - r / s if s > 0 and math.isfinite(r) else math.nan
 
 
-def pareto_front(xy):
+def pareto_front(xy: np.ndarray | Sequence[Sequence[float]]) -> list[int]:
     """Indices of the non-dominated rows of ``xy`` (n, 2), both minimised, sorted by x.
 
     A row is dominated when another is no worse in both and better in one;
@@ -602,7 +609,8 @@ def pareto_front(xy):
     return front
 
 
-def sensitivity(results, axes, design, name="objective"):
+def sensitivity(results: Sequence[Mapping[str, Any]], axes: Iterable[Axis], design: str,
+                name: str = "objective") -> dict[str, dict[str, Any]]:
     """Main effect of each axis on a figure: its median per axis value, over the points.
 
     Returns ``{axis name: {"values": [...], "median": [...], "min": [...],
@@ -613,8 +621,9 @@ def sensitivity(results, axes, design, name="objective"):
     for a in axes:
         med, lo, hi, count = [], [], [], []
         for value in a.values:
-            ys = [figure(r, design, name) for r in results if r["axes"].get(a.name) == value]
-            ys = np.array([y for y in ys if math.isfinite(y)])
+            found = [figure(r, design, name) for r in results
+                     if r["axes"].get(a.name) == value]
+            ys = np.array([y for y in found if math.isfinite(y)])
             count.append(int(ys.size))
             med.append(float(np.median(ys)) if ys.size else math.nan)
             lo.append(float(ys.min()) if ys.size else math.nan)
@@ -626,8 +635,9 @@ def sensitivity(results, axes, design, name="objective"):
     return out
 
 
-def best_points(results, design, names=("objective", "rms", "energy", "test_worst_rms",
-                                         "lost")):
+def best_points(results: Sequence[dict[str, Any]], design: str,
+                names: Iterable[str] = ("objective", "rms", "energy", "test_worst_rms",
+                                        "lost")) -> dict[str, dict[str, Any]]:
     """For each figure in ``names`` (lower is better), the point whose ``design`` has the least.
 
     Returns ``{figure: result}``; a figure no point has is left out. Ties go to

@@ -24,9 +24,13 @@ station_keeping
     ``goal`` at heading ``yaw`` until ``duration``.
 """
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .math3d import wrap_angle
 from .schema import ConfigError, Fields
@@ -45,16 +49,16 @@ class Task:
     kind: str
     dt: float = 0.05
     duration: float = 0.0
-    start: tuple = (0.0, 0.0, 0.0)
-    goal: tuple = (0.0, 0.0, 0.0)
-    center: tuple = (0.0, 0.0, 0.0)
+    start: tuple[float, ...] = (0.0, 0.0, 0.0)
+    goal: tuple[float, ...] = (0.0, 0.0, 0.0)
+    center: tuple[float, ...] = (0.0, 0.0, 0.0)
     radius: float = 0.0
     turns: float = 0.0
     depth_change: float = 0.0
     start_angle: float = 0.0
     speed: float = 0.0
     yaw: float = 0.0
-    current: tuple = (0.0, 0.0, 0.0)
+    current: tuple[float, ...] = (0.0, 0.0, 0.0)
     start_time: float = 0.0  # s into the task where this (rest of the) task begins
     source: str = field(default="", compare=False)
 
@@ -67,7 +71,7 @@ class Task:
     def _ramp(self):
         return max(MIN_RAMP, 1.5 * self.speed / MAX_ACCEL) if self.speed > 0 else MIN_RAMP
 
-    def motion_time(self):
+    def motion_time(self) -> float:
         """Time spent moving along the path, s."""
         length = self._path_length()
         if length < 1e-9:
@@ -75,33 +79,33 @@ class Task:
         ramp = self._ramp()
         return max(length / self.speed + ramp, 2.0 * ramp) if self.speed > 0 else 0.0
 
-    def total_duration(self):
+    def total_duration(self) -> float:
         """Task length in s: ``duration`` when given, else motion time plus settling."""
         if self.duration > 0:
             return self.duration
         return self.motion_time() + (SETTLE_TIME if self.kind != "survey" else 0.0)
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         """Number of control steps of the task (from ``start_time`` on)."""
         return int(round((self.total_duration() - self.start_time) / self.dt))
 
-    def start_pose(self):
+    def start_pose(self) -> np.ndarray:
         """Reference pose (x, y, z, φ, θ, ψ) where the task (or its rest) begins."""
         return self.reference(np.array([self.start_time]))[0][0]
 
-    def rest(self, t):
+    def rest(self, t: float) -> "Task":
         """The same task from ``t`` s into it on: what is left to fly (same reference)."""
         if not 0.0 <= t < self.total_duration():
             raise ValueError(f"start_time: must be in [0, {self.total_duration():.2f}) s for "
                              f"task {self.name!r}, got {t}")
         return replace(self, start_time=float(t))
 
-    def end_pose(self):
+    def end_pose(self) -> np.ndarray:
         """Reference pose at the end of the task."""
         return self.reference(np.array([self.total_duration()]))[0][0]
 
-    def heading(self):
+    def heading(self) -> float:
         """Constant heading of a transit or station keeping, rad."""
         d = np.subtract(self.goal, self.start)
         if self.kind == "transit" and np.hypot(d[0], d[1]) > 1e-6:
@@ -109,11 +113,12 @@ class Task:
         return self.yaw
 
     # -- reference ---------------------------------------------------------
-    def times(self):
+    def times(self) -> np.ndarray:
         """Control instants t_k = t_0 + k dt, k = 0..steps-1, s (t_0 = ``start_time``)."""
         return self.start_time + np.arange(self.steps) * self.dt
 
-    def reference(self, t=None):
+    def reference(self, t: ArrayLike | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pose reference and derivatives at times ``t`` (default: every control step).
 
         Returns
@@ -151,7 +156,7 @@ class Task:
             pos[:, 5] = self.heading()
         return pos, vel, acc
 
-    def with_start(self, start):
+    def with_start(self, start: Iterable[float]) -> "Task":
         """The same task starting from ``start`` (used to chain mission tasks)."""
         return replace(self, start=tuple(float(v) for v in start))
 
@@ -175,11 +180,12 @@ class Transfer:
 
     t0: float
     duration: float
-    p0: tuple
-    p1: tuple
+    p0: tuple[float, ...]
+    p1: tuple[float, ...]
 
     @classmethod
-    def between(cls, t0, p0, p1, accel=MAX_ACCEL):
+    def between(cls, t0: float, p0: ArrayLike, p1: ArrayLike, accel: float = MAX_ACCEL
+                ) -> "Transfer":
         """The transfer from pose ``p0`` to ``p1`` starting at ``t0`` s."""
         p0 = np.asarray(p0, dtype=float)
         p1 = np.asarray(p1, dtype=float)
@@ -189,7 +195,7 @@ class Transfer:
         duration = max(MIN_TRANSFER, float(np.sqrt(_QUINTIC_PEAK * reach / accel)))
         return cls(float(t0), duration, tuple(p0), tuple(p0 + d))
 
-    def at(self, t):
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) (6,) each at ``t`` s (``p1`` at rest after the end)."""
         p0, p1 = np.asarray(self.p0), np.asarray(self.p1)
         tau = min(max((t - self.t0) / self.duration, 0.0), 1.0)
@@ -203,7 +209,7 @@ class Transfer:
         return pose, (p1 - p0) * xd, (p1 - p0) * xdd
 
     @property
-    def end(self):
+    def end(self) -> float:
         """When the tracking point is at ``p1``, s."""
         return self.t0 + self.duration
 
@@ -254,11 +260,12 @@ MIN_TRANSIT = 1e-3  # m: a transit shorter than this goes nowhere
 POSITION_LIMIT = 1e6  # m: |x|, |y|, |z| of a task's points (float64 keeps 1e-10 m there)
 
 
-def load_task(f: Fields, default_dt=0.05, start=None):
+def load_task(f: Fields, default_dt: float = 0.05, start: Iterable[float] | None = None
+              ) -> Task:
     """Read one task mapping. ``start`` (the previous task's end) fills a missing ``start``."""
     f.reject_unknown(_TASK_FIELDS)
     kind = f.str("kind", choices=KINDS)
-    common = dict(
+    common: dict[str, Any] = dict(
         name=f.str("name"), kind=kind,
         dt=f.float("dt", default_dt, lo=1e-3, hi=1.0),
         duration=f.float("duration", 0.0, lo=0.0, hi=3600.0),
@@ -281,10 +288,10 @@ def load_task(f: Fields, default_dt=0.05, start=None):
         else:
             p0 = tuple(float(v) for v in start)
         # A transit needs its speed; station keeping approaches at 0.3 m/s by default.
-        speed_args = ("speed",) if kind == "transit" else ("speed", 0.3)
         task = Task(**common, start=p0,
                     goal=f.vector("goal", 3, lo=-POSITION_LIMIT, hi=POSITION_LIMIT),
-                    speed=f.float(*speed_args, lo=0.0, lo_open=True, hi=5.0),
+                    speed=(f.float("speed", lo=0.0, lo_open=True, hi=5.0) if kind == "transit"
+                           else f.float("speed", 0.3, lo=0.0, lo_open=True, hi=5.0)),
                     yaw=np.radians(f.float("yaw_deg", 0.0, lo=-360.0, hi=360.0)))
     if kind == "station_keeping" and task.duration <= 0:
         raise f.error("duration", "is required (> 0) for station keeping")
@@ -309,7 +316,7 @@ def load_task(f: Fields, default_dt=0.05, start=None):
     return task
 
 
-def step_problem(task):
+def step_problem(task: Task) -> str | None:
     """Why ``task`` has too few or too many control steps (one line), or None.
 
     The one rule for every task, wherever it comes from: a mission file, a
@@ -328,7 +335,8 @@ def step_problem(task):
 YAW_TOLERANCE = np.radians(5.0)  # rad
 
 
-def check_continuity(previous, task, source, index, pos_tol=0.5, yaw_tol=YAW_TOLERANCE):
+def check_continuity(previous: Task, task: Task, source: str | Path, index: int,
+                     pos_tol: float = 0.5, yaw_tol: float = YAW_TOLERANCE) -> None:
     """Raise when ``task`` does not start where ``previous`` ended (pose jump)."""
     end, begin = previous.end_pose(), task.start_pose()
     gap = float(np.linalg.norm(end[:3] - begin[:3]))

@@ -24,6 +24,7 @@ concentrating it, which is the trade the optimiser weighs against tracking.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .schema import Fields
 
@@ -32,7 +33,7 @@ from .schema import Fields
 class ThrusterSet:
     """N thrusters of one vehicle. Arrays have shape (N,) unless stated; angles in rad."""
 
-    names: tuple
+    names: tuple[str, ...]
     positions: np.ndarray  # (N, 3) body FRD, m
     az_min: np.ndarray
     az_max: np.ndarray
@@ -49,45 +50,46 @@ class ThrusterSet:
     servo_time_constant: float  # orientation servo response, s
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Number of thrusters."""
         return len(self.names)
 
     @property
-    def u_min(self):
+    def u_min(self) -> np.ndarray:
         """Lower thrust bound per thruster (reverse), N."""
         return np.full(self.n, -self.max_reverse)
 
     @property
-    def u_max(self):
+    def u_max(self) -> np.ndarray:
         """Upper thrust bound per thruster (ahead), N."""
         return np.full(self.n, self.max_forward)
 
-    def power_coefficients(self, rho):
+    def power_coefficients(self, rho: float) -> tuple[float, float]:
         """(k_f, k_r) with P = k |T|^1.5, W/N^1.5, for water density ``rho`` (kg/m^3)."""
         area = np.pi * self.diameter**2 / 4.0
         ideal = 1.0 / np.sqrt(2.0 * rho * area)
         return ideal / self.fm_forward, ideal / self.fm_reverse
 
-    def power(self, thrust, rho):
+    def power(self, thrust: ArrayLike, rho: float) -> np.ndarray:
         """Electrical power drawn by thrusts ``thrust`` (N, any shape), W."""
         k_f, k_r = self.power_coefficients(rho)
         thrust = np.asarray(thrust, dtype=float)
         return np.where(thrust >= 0.0, k_f, k_r) * np.abs(thrust) ** 1.5
 
-    def speed(self, thrust):
+    def speed(self, thrust: ArrayLike) -> np.ndarray:
         """Propeller speed n (rad/s) giving ``thrust`` under the static model T = K n|n|."""
         thrust = np.asarray(thrust, dtype=float)
         k = np.where(thrust >= 0.0, self.max_forward, self.max_reverse) / self.max_speed**2
         return np.sign(thrust) * np.sqrt(np.abs(thrust) / k)
 
-    def clip_angles(self, azimuth, elevation):
+    def clip_angles(self, azimuth: ArrayLike, elevation: ArrayLike
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """Angles clipped into their bounds (for servo targets)."""
         return (np.clip(azimuth, self.az_min, self.az_max),
                 np.clip(elevation, self.el_min, self.el_max))
 
 
-def directions(azimuth, elevation):
+def directions(azimuth: ArrayLike, elevation: ArrayLike) -> np.ndarray:
     """Unit thrust directions, shape (..., N, 3), from angles of shape (..., N)."""
     azimuth = np.asarray(azimuth, dtype=float)
     elevation = np.asarray(elevation, dtype=float)
@@ -95,7 +97,8 @@ def directions(azimuth, elevation):
     return np.stack([ce * np.cos(azimuth), ce * np.sin(azimuth), np.sin(elevation)], axis=-1)
 
 
-def control_matrix(positions, azimuth, elevation):
+def control_matrix(positions: ArrayLike, azimuth: ArrayLike, elevation: ArrayLike
+                   ) -> np.ndarray:
     """Thrust control matrix B, shape (..., 6, N): column i is (d_i, r_i × d_i)."""
     d = directions(azimuth, elevation)
     r = np.broadcast_to(np.asarray(positions, dtype=float), d.shape)
@@ -115,7 +118,7 @@ _UNIT_FIELDS = {"name", "position", "azimuth_deg", "elevation_deg"}
 MAX_THRUSTERS = 16
 
 
-def load_thrusters(vehicle_fields: Fields):
+def load_thrusters(vehicle_fields: Fields) -> ThrusterSet:
     """Read ``thruster_model`` and ``thrusters`` of a vehicle file (1..MAX_THRUSTERS of them)."""
     model = vehicle_fields.sub("thruster_model")
     model.reject_unknown(_MODEL_FIELDS)

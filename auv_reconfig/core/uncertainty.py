@@ -41,19 +41,55 @@ candidate model keep the nominal parameters and the task's planned current.
 import dataclasses
 import itertools
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .kernels import Truth
 from .packs import plant_params, stack_plants
+from .schema import Fields
 from .settings import SAMPLING
+from .tasks import Task
+from .thrusters import ThrusterSet
 
 _GROUPS = ("added_mass", "linear_damping", "quadratic_damping", "mass", "thrust_coefficient")
 _FIELDS = set(_GROUPS) | {"current_error", "sensor_noise", "description"}
 _NOISE_FIELDS = {"position", "attitude_deg", "velocity", "angular_rate_deg"}
 _NOISE_STREAM = 0x5E45  # SeedSequence spawn key of the noise stream, apart from the draws'
 _DRAW_STREAM = 0xD2A
+
+
+class _VehicleModel(Protocol):
+    """What this module reads of a ``vehicle.Vehicle`` (a frozen dataclass).
+
+    A protocol, not ``Vehicle`` itself: ``vehicle`` imports this module, so this one
+    cannot import it back (no import circle).
+    """
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    @property
+    def added_mass(self) -> np.ndarray: ...
+    @property
+    def d_lin(self) -> np.ndarray: ...
+    @property
+    def d_quad(self) -> np.ndarray: ...
+    @property
+    def m(self) -> float: ...
+    @property
+    def inertia(self) -> np.ndarray: ...
+    @property
+    def volume(self) -> float: ...
+    @property
+    def thrusters(self) -> ThrusterSet: ...
+    @property
+    def uncertainty(self) -> "Uncertainty": ...
+
+
+_VehicleT = TypeVar("_VehicleT", bound=_VehicleModel)
 
 
 @dataclass(frozen=True)
@@ -66,12 +102,12 @@ class SensorNoise:
     angular_rate: float = 0.0  # rad/s
 
     @property
-    def sigma(self):
+    def sigma(self) -> np.ndarray:
         """σ per state (12,): x y z φ θ ψ u v w p q r."""
         return np.repeat([self.position, self.attitude, self.velocity, self.angular_rate], 3)
 
     @property
-    def any(self):
+    def any(self) -> bool:
         """True when some σ is > 0."""
         return bool(np.any(self.sigma > 0))
 
@@ -85,11 +121,11 @@ class Uncertainty:
     quadratic_damping: float = 0.0
     mass: float = 0.0
     thrust_coefficient: float = 0.0
-    current_error: tuple = (0.0, 0.0, 0.0)  # m/s per NED axis
+    current_error: tuple[float, ...] = (0.0, 0.0, 0.0)  # m/s per NED axis
     sensor_noise: SensorNoise = SensorNoise()
 
     @property
-    def any(self):
+    def any(self) -> bool:
         """True when the block allows any difference between truth and nominal."""
         return bool(any(getattr(self, g) > 0 for g in _GROUPS)
                     or np.any(np.asarray(self.current_error) > 0) or self.sensor_noise.any)
@@ -105,20 +141,20 @@ class Stress:
     """
 
     block: Uncertainty = Uncertainty()
-    time_constant: tuple = (1.0, 1.0)
-    servo_rate: tuple = (1.0, 1.0)
+    time_constant: tuple[float, float] = (1.0, 1.0)
+    servo_rate: tuple[float, float] = (1.0, 1.0)
 
 
 _STRESS_FIELDS = _FIELDS | {"thrust_time_constant", "servo_rate"}
 
 
-def load_uncertainty(f):
+def load_uncertainty(f: Fields) -> Uncertainty:
     """Read a vehicle file's ``uncertainty`` block (a ``schema.Fields`` view)."""
     f.reject_unknown(_FIELDS)
     return _load_block(f)
 
 
-def load_stress(f, design):
+def load_stress(f: Fields, design: Uncertainty) -> Stress | None:
     """Read a vehicle file's ``stress`` block (a ``schema.Fields`` view); None when absent.
 
     ``design`` is the vehicle's uncertainty block: every half-width of the stress
@@ -189,14 +225,16 @@ class Perturbation:
     servo_rate: float = 1.0
 
     @classmethod
-    def nominal(cls, n_thrusters):
+    def nominal(cls, n_thrusters: int) -> "Perturbation":
         """The truth equal to the nominal model, exact sensors."""
         return cls(np.ones(6), np.ones(6), np.ones(6), 1.0, np.ones(n_thrusters), np.zeros(3))
 
     @classmethod
-    def from_factors(cls, n_thrusters, added_mass=1.0, linear_damping=1.0,
-                     quadratic_damping=1.0, mass=1.0, thrust=1.0, current_error=(0, 0, 0),
-                     noise_seed=-1, time_constant=1.0, servo_rate=1.0):
+    def from_factors(cls, n_thrusters: int, added_mass: ArrayLike = 1.0,
+                     linear_damping: ArrayLike = 1.0, quadratic_damping: ArrayLike = 1.0,
+                     mass: float = 1.0, thrust: ArrayLike = 1.0,
+                     current_error: ArrayLike = (0, 0, 0), noise_seed: int = -1,
+                     time_constant: float = 1.0, servo_rate: float = 1.0) -> "Perturbation":
         """A perturbation from scalar (or per-DOF / per-thruster) factors; ValueError if bad."""
         def vec(name, value, size, lo=0.05, hi=20.0):
             a = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
@@ -216,14 +254,14 @@ class Perturbation:
                    float(vec("servo_rate", servo_rate, 1, 0.01, 100.0)[0]))
 
     @property
-    def is_nominal(self):
+    def is_nominal(self) -> bool:
         """True when this truth is the nominal model with exact sensors."""
         return (all(np.all(getattr(self, g) == 1.0) for g in ("added_mass", "linear_damping",
                                                               "quadratic_damping", "thrust"))
                 and self.mass == 1.0 and not np.any(self.current_error) and self.noise_seed < 0
                 and self.time_constant == 1.0 and self.servo_rate == 1.0)
 
-    def apply(self, vehicle):
+    def apply(self, vehicle: _VehicleT) -> _VehicleT:
         """The truth Vehicle: ``vehicle`` with this perturbation's parameters."""
         return dataclasses.replace(
             vehicle, added_mass=vehicle.added_mass * self.added_mass,
@@ -232,7 +270,7 @@ class Perturbation:
             m=vehicle.m * self.mass, inertia=vehicle.inertia * self.mass,
             volume=vehicle.volume * self.mass)
 
-    def describe(self):
+    def describe(self) -> str:
         """A short text of the factors (for logs and tables)."""
         def f(a):
             a = np.atleast_1d(a)
@@ -246,7 +284,7 @@ class Perturbation:
                 + (f", servo rate x{self.servo_rate:.2f}" if self.servo_rate != 1.0 else "")
                 + (", noisy sensors" if self.noise_seed >= 0 else ""))
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, int | float | list[float]]:
         """JSON-ready mapping."""
         return {"added_mass": self.added_mass.tolist(),
                 "linear_damping": self.linear_damping.tolist(),
@@ -256,7 +294,9 @@ class Perturbation:
                 "servo_rate": self.servo_rate}
 
 
-def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True, unit=None):
+def draw(uncertainty: Uncertainty, n_thrusters: int, rng: np.random.Generator,
+         sampling: str = "uniform", noise: bool = True,
+         unit: np.ndarray | None = None) -> Perturbation:
     """One Perturbation inside ``uncertainty``; ``rng`` a numpy Generator.
 
     ``uniform``: every factor uniform in its range, independently per DOF and
@@ -294,12 +334,12 @@ def draw(uncertainty, n_thrusters, rng, sampling="uniform", noise=True, unit=Non
     return Perturbation(am, dl, dq, mass, thrust, err, seed)
 
 
-def unit_dim(n_thrusters):
+def unit_dim(n_thrusters: int) -> int:
     """How many uniform numbers one draw takes: 6 + 6 + 6 + 1 + N + 3."""
     return 22 + n_thrusters
 
 
-def corners(uncertainty, n_thrusters):
+def corners(uncertainty: Uncertainty, n_thrusters: int) -> list[Perturbation]:
     """Every corner of the block (each group and current axis at ±its bound), exact sensors."""
     u = uncertainty
     axes = [g for g in _GROUPS if getattr(u, g) > 0]
@@ -319,23 +359,24 @@ def corners(uncertainty, n_thrusters):
 class Ensemble:
     """K truth plants (and their sensor noise) every candidate of a request is flown on."""
 
-    members: tuple
+    members: tuple[Perturbation, ...]
     noise: SensorNoise = SensorNoise()
     seed: int = 0
     sampling: str = "uniform"
 
     @property
-    def size(self):
+    def size(self) -> int:
         """K, the number of members."""
         return len(self.members)
 
     @classmethod
-    def nominal(cls, n_thrusters):
+    def nominal(cls, n_thrusters: int) -> "Ensemble":
         """The one-member ensemble of the nominal model: today's scoring."""
         return cls((Perturbation.nominal(n_thrusters),))
 
     @classmethod
-    def draw(cls, vehicle, size, seed, sampling="lhs"):
+    def draw(cls, vehicle: _VehicleModel, size: int, seed: int,
+             sampling: str = "lhs") -> "Ensemble":
         """``size`` members drawn from ``vehicle.uncertainty`` with ``seed``; size 1: nominal.
 
         The draws come from their own stream of ``seed`` (not the GA's), so the
@@ -363,11 +404,12 @@ class Ensemble:
         return cls(members, vehicle.uncertainty.sensor_noise, int(seed), sampling)
 
     @classmethod
-    def of(cls, members, noise=SensorNoise()):
+    def of(cls, members: Iterable[Perturbation],
+           noise: SensorNoise = SensorNoise()) -> "Ensemble":
         """An ensemble of given perturbations (e.g. ``corners``)."""
         return cls(tuple(members), noise)
 
-    def truth(self, vehicle, task):
+    def truth(self, vehicle: _VehicleModel, task: Task) -> Truth:
         """The kernels' Truth of these members for ``task``: plants, true currents, noise."""
         plants = stack_plants([plant_params(p.apply(vehicle)) for p in self.members])
         v_c = np.ascontiguousarray([np.asarray(task.current, dtype=float) + p.current_error
@@ -387,12 +429,12 @@ class Ensemble:
         servo_rate = np.array([t.max_rate * p.servo_rate for p in self.members])
         return Truth(plant=plants, v_c=v_c, noise=noise, tau_t=tau_t, servo_rate=servo_rate)
 
-    def thrust_factors(self):
+    def thrust_factors(self) -> np.ndarray:
         """(K, N) thrust-coefficient factors of the members."""
         return np.array([p.thrust for p in self.members])
 
 
-def drawn_truth(vehicle, seed, noise_seed=-1):
+def drawn_truth(vehicle: _VehicleModel, seed: int, noise_seed: int = -1) -> Perturbation:
     """The truth plant ``seed`` draws from ``vehicle.uncertainty`` (uniform inside the block).
 
     The simulator's ``perturbation_seed`` and ``auv-reconfig simulate --perturb
@@ -407,7 +449,7 @@ _SPEC_KEYS = ("seed", "added_mass", "linear_damping", "quadratic_damping", "damp
               "thrust", "current_error", "noise")
 
 
-def parse_perturbation(text, vehicle):
+def parse_perturbation(text: str, vehicle: _VehicleModel) -> Perturbation:
     """A truth plant from the command line's ``--perturb`` text; ValueError naming the key.
 
     ``seed=3`` draws one from the vehicle's uncertainty block; otherwise
@@ -415,7 +457,8 @@ def parse_perturbation(text, vehicle):
     current_error=0.1:-0.05:0`` (``damping`` sets linear and quadratic). ``noise``
     or ``noise=<seed>`` adds the block's sensor noise.
     """
-    values = {}
+    values: dict[str, str | None] = {}
+    value: str | None  # a key's text after "=" (None: no "=")
     for item in str(text).split(","):
         if not item.strip():
             continue
@@ -430,7 +473,7 @@ def parse_perturbation(text, vehicle):
         if values.keys() - {"seed"}:
             raise ValueError("--perturb: seed=N draws the whole truth; give it alone (plus noise)")
         return drawn_truth(vehicle, _spec_int("seed", values["seed"]), noise)
-    kw = {}
+    kw: dict[str, Any] = {}  # keyword arguments of Perturbation.from_factors
     for key, value in values.items():
         if value is None:
             raise ValueError(f"--perturb: {key} needs a value ({key}=...)")
@@ -471,7 +514,8 @@ def _spec_int(key, value):
     return v
 
 
-def simulator_parameters(perturbation):
+def simulator_parameters(perturbation: Perturbation
+                         ) -> dict[str, int | float | bool | list[float]]:
     """The simulator node's parameters that make its truth ``perturbation``."""
     return {"perturbation_seed": -1,
             "truth_added_mass": [float(v) for v in perturbation.added_mass],

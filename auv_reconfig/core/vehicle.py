@@ -19,7 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .configuration import PropulsionConfig, SearchBounds
 from .math3d import J, Rzyx, Smtrx, m2c
 from .schema import ConfigError, Fields, load_yaml
 from .thrusters import ThrusterSet, load_thrusters
@@ -52,34 +54,35 @@ class Vehicle:
     rho: float = RHO_SEAWATER
     g: float = GRAVITY
     source: str = ""
-    configurations: dict = field(default_factory=dict)
+    configurations: dict[str, PropulsionConfig] = field(default_factory=dict)
     baseline: str = ""
-    search: dict = field(default_factory=dict)
+    # Set by load_vehicle; the default {} (not a SearchBounds) only while it builds the vehicle.
+    search: SearchBounds = field(default_factory=dict)  # type: ignore[assignment]
     uncertainty: Uncertainty = Uncertainty()  # how far the truth may be from this model
-    stress: Stress = None  # plants beyond that, for testing only (None: no stress block)
+    stress: Stress | None = None  # plants beyond that, for testing only (None: no stress block)
     bow: np.ndarray = field(default_factory=lambda: np.zeros(3))  # body point reported too, m
     # |w| bound of the control law's integral acceleration, m/s^2 (3) and rad/s^2 (3)
     integral_limit: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_INTEGRAL_LIMIT))
 
     # -- derived quantities -------------------------------------------------
     @property
-    def W(self):  # noqa: N802 - Fossen's symbol
+    def W(self) -> float:  # noqa: N802 - Fossen's symbol
         """Weight, N."""
         return self.m * self.g
 
     @property
-    def B(self):  # noqa: N802 - Fossen's symbol
+    def B(self) -> float:  # noqa: N802 - Fossen's symbol
         """Buoyancy, N."""
         return self.rho * self.g * self.volume
 
     @property
-    def I_o(self):  # noqa: N802 - Fossen's symbol
+    def I_o(self) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Inertia about the body origin, I_o = I_g − m S(r_g)² (parallel axes)."""
         S = Smtrx(self.r_g)  # noqa: N806
         return np.diag(self.inertia) - self.m * S @ S
 
     @property
-    def M_RB(self):  # noqa: N802 - Fossen's symbol
+    def M_RB(self) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Rigid-body mass matrix about the body origin (Fossen 2011, eq. 3.44)."""
         S = Smtrx(self.r_g)  # noqa: N806
         out = np.zeros((6, 6))
@@ -90,17 +93,17 @@ class Vehicle:
         return out
 
     @property
-    def M_A(self):  # noqa: N802 - Fossen's symbol
+    def M_A(self) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Added-mass matrix, diagonal (a body with three planes of symmetry)."""
         return np.diag(self.added_mass)
 
     @property
-    def M(self):  # noqa: N802 - Fossen's symbol
+    def M(self) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Total mass matrix M_RB + M_A."""
         return self.M_RB + self.M_A
 
     # -- model terms (numpy reference) --------------------------------------
-    def C_RB(self, nu):  # noqa: N802 - Fossen's symbol
+    def C_RB(self, nu: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Rigid-body Coriolis matrix independent of linear velocity (Fossen 2011, eq. 3.60)."""
         S2 = Smtrx(nu[3:])  # noqa: N806
         Sg = Smtrx(self.r_g)  # noqa: N806
@@ -111,15 +114,15 @@ class Vehicle:
         out[3:, 3:] = -Smtrx(self.I_o @ nu[3:])
         return out
 
-    def C(self, nu):  # noqa: N802 - Fossen's symbol
+    def C(self, nu: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Total Coriolis-centripetal matrix C_RB(ν) + C_A(ν)."""
         return self.C_RB(nu) + m2c(self.M_A, nu)
 
-    def D(self, nu):  # noqa: N802 - Fossen's symbol
+    def D(self, nu: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
         """Damping matrix, linear plus quadratic (diagonal)."""
         return np.diag(self.d_lin + self.d_quad * np.abs(nu))
 
-    def g_eta(self, eta):
+    def g_eta(self, eta: np.ndarray) -> np.ndarray:
         """Restoring forces and moments g(η) (Fossen 2011, eq. 4.6)."""
         W, B = self.W, self.B  # noqa: N806
         xg, yg, zg = self.r_g
@@ -135,13 +138,14 @@ class Vehicle:
             -(xg * W - xb * B) * cth * sphi - (yg * W - yb * B) * sth,
         ])
 
-    def current_body(self, eta, v_c):
+    def current_body(self, eta: np.ndarray, v_c: ArrayLike) -> np.ndarray:
         """Current velocity ν_c in body axes (linear part only)."""
         out = np.zeros(6)
         out[:3] = Rzyx(*eta[3:]).T @ np.asarray(v_c, dtype=float)
         return out
 
-    def dynamics(self, eta, nu, tau, v_c=(0.0, 0.0, 0.0)):
+    def dynamics(self, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray,
+                 v_c: ArrayLike = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """State derivative (η̇, ν̇) for the body wrench ``tau`` (N, N m) and current ``v_c``."""
         nu_c = self.current_body(eta, v_c)
         nu_r = nu - nu_c
@@ -150,7 +154,7 @@ class Vehicle:
         nu_dot[:3] -= np.cross(nu[3:], nu_c[:3])
         return J(eta) @ nu, nu_dot
 
-    def configuration(self, name):
+    def configuration(self, name: str) -> PropulsionConfig:
         """A named configuration of this vehicle (see ``configuration.py``)."""
         try:
             return self.configurations[name]
@@ -160,7 +164,7 @@ class Vehicle:
                               ) from None
 
     @property
-    def baseline_configuration(self):
+    def baseline_configuration(self) -> PropulsionConfig:
         """The fixed design every optimised configuration is compared against."""
         return self.configuration(self.baseline)
 
@@ -174,7 +178,7 @@ _VEHICLE_FIELDS = {
 _CONTROL_FIELDS = {"integral_limit"}
 
 
-def load_vehicle(path):
+def load_vehicle(path: str | Path) -> Vehicle:
     """Read and validate a vehicle YAML file (see ``config/vehicles/``)."""
     from .configuration import load_configuration, load_search_bounds
 

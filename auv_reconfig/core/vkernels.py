@@ -95,6 +95,12 @@ from .kernels import (
     STATUS_COMPLETED,
     STATUS_STOPPED,
     STOP_EVERY,
+    ControlParams,
+    JitOptions,
+    LaneParams,
+    PlantParams,
+    TaskRef,
+    Truth,
     no_stop,
     stop_requested,
 )
@@ -107,8 +113,9 @@ from .kernels import OUT_STATUS as _OUT_STATUS
 # product: errors of 1e-15 at |x| ~ 50) or 'afn'; 'arcp' turns repeated divisions into one
 # reciprocal. numpy's error model: numba's default puts a zero-division branch before every
 # float division, which keeps a loop from vectorising.
-JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
-INLINE = dict(JIT, inline="always")
+JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy",
+                       fastmath={"contract", "arcp", "nsz"})
+INLINE: JitOptions = {**JIT, "inline": "always"}
 
 BLOCK = 8  # lanes per block: two ymm registers per row
 W = BLOCK
@@ -1064,13 +1071,15 @@ def _run(nt, lp, sh, ref, noise, out, final, prof, lag, sv, pos, wdof, tau_s, st
 
 
 # -- the call ------------------------------------------------------------------------------------
-def param_rows(n):
+def param_rows(n: int) -> int:
     """Rows of one lane's packed parameters for n thrusters."""
     umin, t = _nrows.py_func(n)[0], _nrows.py_func(n)[8]
     return (NPF - NSR + t - umin) // W
 
 
-def pack_lanes(task, nominal, ctrl, truth, lanes, ise_limit):
+def pack_lanes(task: TaskRef, nominal: PlantParams, ctrl: ControlParams, truth: Truth,
+               lanes: LaneParams, ise_limit: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's inputs: per-lane parameters (blocks, rows × BLOCK), shared scalars, reference.
 
     Returns (lp, sh, ref, noise, lag, sv) with ``lp`` of shape (blocks, param_rows(n) ·
@@ -1138,8 +1147,9 @@ def pack_lanes(task, nominal, ctrl, truth, lanes, ise_limit):
     return lp, sh, ref, noise, lag, sv
 
 
-def rollout_lanes(task, nominal, ctrl, truth, lanes, ise_limit, out, final, prof=None,
-                  stop=None):
+def rollout_lanes(task: TaskRef, nominal: PlantParams, ctrl: ControlParams, truth: Truth,
+                  lanes: LaneParams, ise_limit: float, out: np.ndarray, final: np.ndarray,
+                  prof: np.ndarray | None = None, stop: np.ndarray | None = None) -> None:
     """Closed-loop rollout of L lanes over one task: ``kernels.rollout_batch`` without a trace.
 
     Same packs and same results: ``out[c]`` the OUT_* columns, ``final[c]`` the

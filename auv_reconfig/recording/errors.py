@@ -11,6 +11,6 @@ class BagWriteError(BagError):
     ``reason`` is the system's word for it ('No space left on device').
     """
 
-    def __init__(self, message, reason=''):
+    def __init__(self, message: str, reason: str = ''):
         super().__init__(message)
         self.reason = reason

@@ -15,6 +15,7 @@ Pure Python: nothing here imports rclpy.
 import json
 import os
 import re
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 SEPARATOR = '=' * 80
@@ -32,7 +33,7 @@ class DefinitionNotFound(LookupError):
     """A message type whose .msg file is not in any ament prefix."""
 
 
-def normalize_type(type_name):
+def normalize_type(type_name: str) -> str:
     """Return ``pkg/msg/Type`` for ``pkg/Type`` or ``pkg/msg/Type``; ValueError otherwise."""
     m = _TYPE_RE.match(str(type_name).strip())
     if not m:
@@ -40,13 +41,13 @@ def normalize_type(type_name):
     return f'{m.group(1)}/msg/{m.group(2)}'
 
 
-def ament_prefixes(env=None):
+def ament_prefixes(env: Mapping[str, str] | None = None) -> list[Path]:
     """The prefixes of ``AMENT_PREFIX_PATH``, in search order."""
     env = os.environ if env is None else env
     return [Path(p) for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
 
 
-def find_msg_file(type_name, prefixes=None):
+def find_msg_file(type_name: str, prefixes: Sequence[str | Path] | None = None) -> Path:
     """Path of the ``.msg`` file of ``type_name`` (``pkg/msg/Type``) in the ament index."""
     pkg, _, name = normalize_type(type_name).split('/')
     prefixes = ament_prefixes() if prefixes is None else prefixes
@@ -58,7 +59,7 @@ def find_msg_file(type_name, prefixes=None):
     raise DefinitionNotFound(f'no definition of {pkg}/msg/{name} under {searched}')
 
 
-def field_types(text, package):
+def field_types(text: str, package: str) -> list[str]:
     """Non-primitive field types used by a .msg text, as ``pkg/msg/Type``, in order.
 
     ``package`` resolves bare names (``PropulsionConfig``) to the defining package,
@@ -85,7 +86,7 @@ def field_types(text, package):
     return found
 
 
-def full_definition(type_name, prefixes=None):
+def full_definition(type_name: str, prefixes: Sequence[str | Path] | None = None) -> str:
     """The complete ``ros2msg`` definition of ``type_name``, dependencies included.
 
     Dependencies follow in depth-first order of first use, each once.
@@ -110,7 +111,7 @@ def full_definition(type_name, prefixes=None):
     return '\n'.join(parts) + '\n'
 
 
-def type_hash(type_name, prefixes=None):
+def type_hash(type_name: str, prefixes: Sequence[str | Path] | None = None) -> str:
     """The RIHS01 type-description hash rosidl generated for ``type_name``; '' if absent.
 
     rosbag2 (Jazzy) stores it as ``type_description_hash`` in metadata.yaml and as

@@ -19,17 +19,18 @@ RECENT = 64  # payloads kept per topic: more than a transient-local history the 
 class Overlap:
     """Per-topic memory of recent payloads and the replays of new subscriptions."""
 
-    def __init__(self, recent=RECENT, window=1.0):
-        self._recent = {}
-        self._replay = {}  # topic -> (payloads the new subscription may deliver, until)
+    def __init__(self, recent: int = RECENT, window: float = 1.0):
+        self._recent: dict[str, deque[bytes]] = {}
+        # topic -> (payloads the new subscription may deliver, until)
+        self._replay: dict[str, tuple[list[bytes], float]] = {}
         self._size = int(recent)
         self.window = float(window)
 
-    def resubscribed(self, topic, now):
+    def resubscribed(self, topic: str, now: float) -> None:
         """A new subscription replaced the old one at monotonic time ``now``."""
         self._replay[topic] = (list(self._recent.get(topic, ())), now + self.window)
 
-    def is_copy(self, topic, data, now):
+    def is_copy(self, topic: str, data: bytes, now: float) -> bool:
         """True when ``data`` is the new subscription's copy of a recorded message.
 
         Otherwise ``data`` is remembered as recorded (the caller writes it).

@@ -15,8 +15,10 @@ import io
 import re
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Literal, Self
 
 import yaml
 from mcap.exceptions import McapError
@@ -32,7 +34,7 @@ from .errors import BagError
 try:
     from zstandard import ZstdError
 except ImportError:  # pragma: no cover - mcap needs zstandard for zstd chunks anyway
-    ZstdError = McapError
+    ZstdError = McapError  # type: ignore[misc,assignment]  # the same role without zstandard
 
 # What a damaged or cut file can raise from inside the mcap library.
 _DAMAGE = (McapError, struct.error, EOFError, ValueError, KeyError, IndexError, zlib.error,
@@ -69,7 +71,7 @@ class RawMessage:
 _SEGMENT = re.compile(r'bag(-[1-9][0-9]*)?')
 
 
-def bag_segments(path):
+def bag_segments(path: str | Path) -> list[Path]:
     """The bags to read for ``path``, in recording order.
 
     A bag (directory or ``.mcap``) is itself. A run folder — a directory that is
@@ -85,7 +87,7 @@ def bag_segments(path):
     return [path]
 
 
-def find_mcap(path):
+def find_mcap(path: str | Path) -> Path:
     """The MCAP file of a bag directory or file path; BagError when there is none.
 
     A path that is neither a directory nor a regular file (a FIFO, ``/dev/zero``)
@@ -132,17 +134,17 @@ def _read_all(mcap_path):
 class BagReader:
     """A bag opened for reading. Holds the file in memory; usable as a context manager."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | Path):
         self.mcap_path = find_mcap(path)
         self._data = _read_all(self.mcap_path)
         if not self._data.startswith(MAGIC):
             raise BagError(f'{self.mcap_path}: not an MCAP file (bad magic)')
         self.recovered = False
-        self.schemas = {}
-        self.channels = {}
-        self._attachments = []
-        self._metadata = {}
-        self._messages = None  # filled when recovered
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self._attachments: list[Attachment] = []
+        self._metadata: dict[str, dict[str, str]] = {}
+        self._messages: list[Message] | None = None  # filled when recovered
         try:
             self._open_indexed()
         except _DAMAGE:
@@ -150,12 +152,12 @@ class BagReader:
         profile = self._profile
         if profile != 'ros2':
             raise BagError(f'{self.mcap_path}: MCAP profile is {profile!r}, not a ROS 2 bag')
-        self.topics = self._make_topics()
+        self.topics: dict[str, TopicInfo] = self._make_topics()
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         return False
 
     # -- opening ---------------------------------------------------------------------
@@ -224,22 +226,22 @@ class BagReader:
 
     # -- contents --------------------------------------------------------------------
     @property
-    def message_count(self):
+    def message_count(self) -> int:
         """Messages in the bag (in the readable part, when recovered)."""
         return sum(t.count for t in self.topics.values())
 
     @property
-    def attachments(self):
+    def attachments(self) -> dict[str, bytes]:
         """MCAP attachments: name -> bytes."""
         return {a.name: bytes(a.data) for a in self._attachments}
 
     @property
-    def metadata(self):
+    def metadata(self) -> dict[str, dict[str, str]]:
         """MCAP metadata records: name -> {key: value}."""
         return {k: dict(v) for k, v in self._metadata.items()}
 
     @property
-    def bag_metadata(self):
+    def bag_metadata(self) -> dict[str, Any]:
         """The rosbag2 bag metadata stored in the file ({} when absent, e.g. recovered)."""
         text = self._metadata.get('rosbag2', {}).get('serialized_metadata', '')
         try:
@@ -247,7 +249,8 @@ class BagReader:
         except yaml.YAMLError:
             return {}
 
-    def messages(self, topics=None, start=None, end=None):
+    def messages(self, topics: Iterable[str] | None = None, start: int | None = None,
+                 end: int | None = None) -> Iterator[RawMessage]:
         """Iterate :class:`RawMessage` in log-time order.
 
         Parameters
@@ -287,7 +290,8 @@ class BagReader:
         except _DAMAGE as exc:
             raise BagError(f'{self.mcap_path}: unreadable chunk ({exc})') from None
 
-    def decoded(self, topics=None, start=None, end=None):
+    def decoded(self, topics: Iterable[str] | None = None, start: int | None = None,
+                end: int | None = None) -> Iterator[tuple[RawMessage, Any]]:
         """Iterate ``(RawMessage, message)`` with messages decoded from the bag's own schemas.
 
         Decoding uses ``mcap_ros2`` on each channel's stored ``ros2msg`` definition, so
@@ -299,7 +303,7 @@ class BagReader:
         from mcap_ros2.decoder import DecoderFactory
 
         factory = DecoderFactory()
-        decoders = {}
+        decoders: dict[str, Callable[[bytes], Any]] = {}
         for raw in self.messages(topics, start, end):
             dec = decoders.get(raw.topic)
             if dec is None:
@@ -329,7 +333,7 @@ class BagReader:
         return dec
 
 
-def validate(path):
+def validate(path: str | Path) -> dict[str, int]:
     """Strictly check a complete bag file; return a summary dict or raise BagError.
 
     Checks every chunk's CRC, the data-section CRC, the summary CRC in the footer,
@@ -350,7 +354,7 @@ def validate(path):
         crc = zlib.crc32(data[summary_start:footer_at + 1 + 8 + 8 + 8])
         if crc != summary_crc:
             raise BagError(f'{mcap_path}: summary CRC mismatch ({crc:#x} != {summary_crc:#x})')
-    counts = {}
+    counts: dict[int, int] = {}
     try:
         for rec in StreamReader(io.BytesIO(data), validate_crcs=True).records:
             if isinstance(rec, Message):
@@ -358,7 +362,9 @@ def validate(path):
     except (CRCValidationError, *_DAMAGE) as exc:
         raise BagError(f'{mcap_path}: {exc}') from None
     summary = SeekingReader(io.BytesIO(data)).get_summary()
-    stats = dict(summary.statistics.channel_message_counts)
+    assert summary is not None  # the footer's summary_start is not 0 (checked above)
+    # A summary without its statistics record (optional in MCAP) raises AttributeError here.
+    stats = dict(summary.statistics.channel_message_counts)  # type: ignore[union-attr]
     if {k: v for k, v in stats.items() if v} != counts:
         raise BagError(f'{mcap_path}: summary counts {stats} differ from the data {counts}')
     return {'channels': len(summary.channels), 'chunks': len(summary.chunk_indexes),

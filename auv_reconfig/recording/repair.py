@@ -27,7 +27,7 @@ from .reader import BagReader, find_mcap
 from .writer import BagWriter
 
 
-def repair(path, output=None):
+def repair(path: str | Path, output: str | Path | None = None) -> dict[str, int | str | None]:
     """Repair the bag at ``path``; return {'messages', 'topics', 'damaged', 'output'}.
 
     In place (``output`` None) the repaired file takes the original's place and the

@@ -5,6 +5,8 @@ reader work without it.
 """
 
 import importlib
+from collections.abc import Mapping
+from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.qos import (
@@ -23,7 +25,7 @@ def _name(policy):
     return policy.name.lower()
 
 
-def profile_to_dict(qos):
+def profile_to_dict(qos: QoSProfile) -> dict[str, Any]:
     """A ``rclpy.qos.QoSProfile`` (e.g. from ``get_publishers_info_by_topic``) as a dict."""
     return profile(history=_name(qos.history), depth=qos.depth,
                    reliability=_name(qos.reliability), durability=_name(qos.durability),
@@ -32,7 +34,7 @@ def profile_to_dict(qos):
                    lease_ns=qos.liveliness_lease_duration.nanoseconds)
 
 
-def dict_to_profile(d, depth=None):
+def dict_to_profile(d: Mapping[str, Any], depth: int | None = None) -> QoSProfile:
     """A QoSProfile for publishing again what a bag recorded with profile dict ``d``.
 
     Reliability and durability are what matter for matching subscribers; deadline,
@@ -43,7 +45,7 @@ def dict_to_profile(d, depth=None):
                    else ReliabilityPolicy.RELIABLE)
     durability = (DurabilityPolicy.TRANSIENT_LOCAL if d['durability'] == 'transient_local'
                   else DurabilityPolicy.VOLATILE)
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     for key, field in (('deadline', 'deadline'), ('lifespan', 'lifespan'),
                        ('liveliness_lease_duration', 'liveliness_lease_duration')):
         ns = duration_ns(d[key])
@@ -55,7 +57,7 @@ def dict_to_profile(d, depth=None):
                       reliability=reliability, durability=durability, **kwargs)
 
 
-def message_class(type_name):
+def message_class(type_name: str) -> type:
     """The Python class of ``pkg/msg/Type``; ValueError naming the type if not installed."""
     pkg, sub, name = normalize_type(type_name).split('/')
     try:

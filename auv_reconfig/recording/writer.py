@@ -29,8 +29,10 @@ and ``auv-reconfig bag repair --output DIR`` writes a complete copy elsewhere.
 import errno
 import os
 import time
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any, BinaryIO, Literal, Self
 
 import yaml
 from mcap.writer import CompressionType, Writer
@@ -86,8 +88,10 @@ class BagWriter:
         ``type -> ros2msg text``; default :func:`.msgdefs.full_definition`.
     """
 
-    def __init__(self, path, *, chunk_size=256 * 1024, flush_interval=1.0, fsync=True,
-                 custom_data=None, definitions=None):
+    def __init__(self, path: str | Path, *, chunk_size: int = 256 * 1024,
+                 flush_interval: float = 1.0, fsync: bool = True,
+                 custom_data: Mapping[str, str] | None = None,
+                 definitions: Callable[[str], str] | None = None):
         self.path = Path(path)
         if chunk_size < 1024:
             raise ValueError(f'chunk_size must be >= 1024 bytes, got {chunk_size}')
@@ -102,15 +106,16 @@ class BagWriter:
         self.fsync = bool(fsync)
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._definitions = definitions or full_definition
-        self._schemas = {}
-        self._topics = {}
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, _Topic] = {}
         self._pending = 0
         self._last_flush = time.monotonic()
         self._last_meta = 0.0
         self._stats = _Stats()
         self._closed = False
-        self.failure = None  # the BagWriteError that ended the bag early, if one did
-        self._file = None
+        # the BagWriteError that ended the bag early, if one did
+        self.failure: BagWriteError | None = None
+        self._file: BinaryIO | None = None
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 - closed in close()
@@ -126,7 +131,8 @@ class BagWriter:
             raise BagWriteError(f'{self.path}: cannot create the bag ({_why(exc)})',
                                 _why(exc)) from None
         # What the file holds whole: its length and the counts of that part.
-        self._good = (self._file.tell(), {}, replace(self._stats))
+        self._good: tuple[int, dict[str, int], _Stats] = (
+            self._file.tell(), {}, replace(self._stats))
 
     def _discard(self, created):
         """Remove what a bag that could not start left behind (best effort)."""
@@ -144,16 +150,17 @@ class BagWriter:
                 pass
 
     # -- context manager -------------------------------------------------------------
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         self.close()
         return False
 
     # -- topics ----------------------------------------------------------------------
-    def add_topic(self, name, type_name, offered_qos=(), serialization_format='cdr',
-                  definition=None):
+    def add_topic(self, name: str, type_name: str,
+                  offered_qos: str | Iterable[Mapping[str, Any]] = (),
+                  serialization_format: str = 'cdr', definition: str | None = None) -> str:
         """Register a topic; returns its name. ``offered_qos`` is a list of profile dicts.
 
         The full definition is looked up in the ament index unless given; a type without
@@ -186,20 +193,21 @@ class BagWriter:
         return name
 
     @property
-    def topics(self):
+    def topics(self) -> dict[str, str]:
         """Registered topic names -> type names."""
         return {t.name: t.type for t in self._topics.values()}
 
-    def has_topic(self, name):
+    def has_topic(self, name: str) -> bool:
         """Whether ``name`` was added (per message: no dictionary built)."""
         return name in self._topics
 
-    def counts(self):
+    def counts(self) -> dict[str, int]:
         """Messages written so far per topic."""
         return {t.name: t.count for t in self._topics.values()}
 
     # -- data ------------------------------------------------------------------------
-    def write(self, topic, data, log_time, publish_time=None):
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
+              ) -> None:
         """Append one serialized (CDR) message; times in ns. Closes the chunk when due."""
         self._check_open()
         try:
@@ -225,14 +233,15 @@ class BagWriter:
         else:
             self.poll()
 
-    def poll(self):
+    def poll(self) -> None:
         """Close the open chunk if it is older than ``flush_interval``; call it when idle."""
         if self._pending and time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the open chunk, write it out and sync; refresh metadata.yaml (≤ 1/s)."""
         self._check_open()
+        assert self._file is not None  # opened by __init__, which raises without it
         try:
             if self._pending:
                 self._writer.flush()
@@ -286,10 +295,11 @@ class BagWriter:
             _why(exc))
         raise self.failure from None
 
-    def add_attachment(self, name, data, media_type='application/octet-stream',
-                       log_time=None, create_time=0):
+    def add_attachment(self, name: str, data: bytes, media_type: str = 'application/octet-stream',
+                       log_time: int | None = None, create_time: int = 0) -> None:
         """Store a file (e.g. the mission YAML) as an MCAP attachment; written at once."""
         self._check_open()
+        assert self._file is not None  # opened by __init__, which raises without it
         now = time.time_ns() if log_time is None else int(log_time)
         try:
             self._writer.add_attachment(create_time=int(create_time), log_time=now, name=name,
@@ -299,9 +309,10 @@ class BagWriter:
         except OSError as exc:
             self._fail(exc)
 
-    def add_metadata(self, name, data):
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store a key/value record (str -> str) in the MCAP file; written at once."""
         self._check_open()
+        assert self._file is not None  # opened by __init__, which raises without it
         if name == 'rosbag2':
             raise BagError(f'{self.mcap_path}: metadata name "rosbag2" is reserved')
         try:
@@ -312,11 +323,14 @@ class BagWriter:
             self._fail(exc)
 
     # -- finishing -------------------------------------------------------------------
-    def bag_metadata(self):
+    def bag_metadata(self) -> dict[str, Any]:
         """The ``rosbag2_bagfile_information`` mapping for what is written so far."""
         s = self._stats
         start = s.start or 0
-        duration = (s.end - s.start) if s.count else 0
+        duration = 0
+        if s.count:
+            assert s.start is not None and s.end is not None  # set by the first message
+            duration = s.end - s.start
         rel = self.mcap_path.name
         return {
             'version': METADATA_VERSION,
@@ -355,10 +369,11 @@ class BagWriter:
             raise
         self._last_meta = time.monotonic()
 
-    def close(self):
+    def close(self) -> None:
         """Finish the MCAP file (summary, indexes, ``rosbag2`` record) and metadata.yaml."""
         if self._closed:
             return
+        assert self._file is not None  # opened by __init__, which raises without it
         try:
             self._writer.flush()
             if self.fsync:

@@ -296,6 +296,11 @@ def report_interleaved(args, work_ms):
         segments, stdout, load = interleave(args.interleave, args.rate,
                                             Path(args.keep or tmp))
     segments = [s for s in segments if s['sim'] > 0]
+    adjacent = list(zip(segments[::2], segments[1::2], strict=False))
+    if not any(a['on'] and not b['on'] for a, b in adjacent):
+        raise SystemExit(f'bench_markers: the mission gave {len(segments)} segment(s) of '
+                         f'{args.interleave:g} s, not one with the markers on followed by one '
+                         'with them off: give --interleave a shorter time')
     rows = {}
     for state in (True, False):
         seg = [s for s in segments if s['on'] == state]
@@ -314,8 +319,7 @@ def report_interleaved(args, work_ms):
     def rate_of(seg):
         return sum(seg['cpu'].values()) / seg['sim']
 
-    pairs = [rate_of(a) / rate_of(b) for a, b in zip(segments[::2], segments[1::2],
-                                                      strict=False) if a['on'] and not b['on']]
+    pairs = [rate_of(a) / rate_of(b) for a, b in adjacent if a['on'] and not b['on']]
     ratio = rows[True][3] / rows[False][3]
     direct = work_ms * args.rate / rows[True][4]
     took = [line for line in stdout.splitlines() if 'animation' in line]

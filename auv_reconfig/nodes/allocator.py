@@ -112,12 +112,10 @@ class AllocatorNode(SuiteNode):
 
     def _on_state(self, msg):
         try:
-            az, el = cv.angles_from_joint_state(msg, self.names)
-            thrust = cv.thrust_from_joint_state(msg, self.names)
+            stamp, az, el, thrust = cv.thruster_state_from_msg(msg, self.names)
         except ValueError as exc:
             self.get_logger().error(f'ignored thruster state: {exc}', throttle_duration_sec=5.0)
             return
-        stamp = cv.time_to_ns(msg.header.stamp)
         if stamp < self._state_stamp:  # the simulator was reset: history is void
             self.detector = None
             self._last_command = None

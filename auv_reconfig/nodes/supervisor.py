@@ -383,12 +383,11 @@ class SupervisorNode(SuiteNode):
     # -- loop ----------------------------------------------------------------------
     def _on_state(self, msg):
         try:
-            az, el = cv.angles_from_joint_state(msg, self.names)
-            thrust = cv.thrust_from_joint_state(msg, self.names)
+            stamp, az, el, thrust = cv.thruster_state_from_msg(msg, self.names)
         except ValueError as exc:
             self.get_logger().error(f'ignored thruster state: {exc}', throttle_duration_sec=5.0)
             return
-        self._state = (cv.time_to_ns(msg.header.stamp), az, el, thrust)
+        self._state = (stamp, az, el, thrust)
 
     def _on_integral(self, msg):
         stamp, w = cv.time_to_ns(msg.header.stamp), cv.accel_from_msg(msg)

@@ -171,6 +171,12 @@ def thrust_from_joint_state(msg, names, field='thruster_state'):
     return _joint_values(msg, names, 'propeller', 'effort', field)
 
 
+def thruster_state_from_msg(msg, names):
+    """(stamp ns, azimuth (N,), elevation (N,), thrust (N,)) of a thruster_state JointState."""
+    az, el = angles_from_joint_state(msg, names)
+    return time_to_ns(msg.header.stamp), az, el, thrust_from_joint_state(msg, names)
+
+
 def thrust_command_msg(stamp_ns, names, thrust):
     """sensor_msgs/JointState with one ``<thruster>_propeller`` effort (N) per thruster."""
     msg = JointState()

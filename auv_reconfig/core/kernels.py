@@ -41,6 +41,7 @@ while the thrusters cannot deliver) and clamped to ±``integral_limit``.
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, Literal, NamedTuple, TypedDict
 
 import numba as nb
@@ -49,6 +50,8 @@ from numba.core import types
 from numba.core.typing.context import BaseContext
 from numba.core.typing.templates import Signature
 from numba.extending import intrinsic
+
+from . import math3d
 
 
 class JitOptions(TypedDict, total=False):
@@ -71,6 +74,40 @@ JIT: JitOptions = dict(cache=True, nogil=True,
 # Small kernels are inlined at numba-IR level: a call boundary costs reference-count
 # updates on every array argument, which measured 5x the arithmetic of a plant step.
 INLINE: JitOptions = {**JIT, "inline": "always"}
+
+
+
+def forget_stale_cache(module_file: str, sources: tuple[str, ...],
+                       folder: Path | None = None) -> int:
+    """Remove a kernels module's numba cache files older than a file it compiles code from.
+
+    numba's cache index checks only the cached function's own file; the kernels
+    also inline functions written in ``sources`` (math3d's rotation; kernels' shared
+    pieces, for vkernels), so an edit there would otherwise leave a stale kernel in
+    the cache. Called at import, before anything is loaded; ``folder`` is numba's
+    in-tree cache (``__pycache__`` beside the module) unless given. Returns the
+    number of files removed.
+    """
+    here = Path(module_file)
+    folder = folder if folder is not None else here.parent / "__pycache__"
+    newest = max(Path(s).stat().st_mtime for s in sources)
+    removed = 0
+    for f in folder.glob(f"{here.stem}.*.nb[ic]"):
+        try:
+            if f.stat().st_mtime < newest:
+                f.unlink()
+                removed += 1
+        except FileNotFoundError:  # another process removed it first
+            pass
+    return removed
+
+
+forget_stale_cache(__file__, (math3d.__file__,))
+
+# The rotation R(Θ) and the Euler-rate map T(Θ) ω, written once (core/math3d.py) and
+# inlined here and in the vectorised kernels.
+rzyx = nb.njit(**INLINE)(math3d.rzyx_entries)
+euler_rates = nb.njit(**INLINE)(math3d.euler_rates)
 
 DIVERGENCE_SPEED = 20.0  # m/s or rad/s: beyond this a candidate has blown up
 DIVERGENCE_ERROR = 100.0  # m
@@ -207,16 +244,10 @@ def trig(eta: np.ndarray, tr: np.ndarray) -> None:
 @nb.njit(**INLINE)
 def rot(tr: np.ndarray, R: np.ndarray) -> None:  # noqa: N803
     """Fill R with Rzyx(φ, θ, ψ), body FRD to NED, from ``trig`` values."""
-    cphi, sphi, cth, sth, cpsi, spsi = tr[0], tr[1], tr[2], tr[3], tr[4], tr[5]
-    R[0, 0] = cpsi * cth
-    R[0, 1] = -spsi * cphi + cpsi * sth * sphi
-    R[0, 2] = spsi * sphi + cpsi * cphi * sth
-    R[1, 0] = spsi * cth
-    R[1, 1] = cpsi * cphi + sphi * sth * spsi
-    R[1, 2] = -cpsi * sphi + sth * spsi * cphi
-    R[2, 0] = -sth
-    R[2, 1] = cth * sphi
-    R[2, 2] = cth * cphi
+    r = rzyx(tr[0], tr[1], tr[2], tr[3], tr[4], tr[5])
+    R[0, 0], R[0, 1], R[0, 2] = r[0], r[1], r[2]
+    R[1, 0], R[1, 1], R[1, 2] = r[3], r[4], r[5]
+    R[2, 0], R[2, 1], R[2, 2] = r[6], r[7], r[8]
 
 
 @nb.njit(**INLINE)
@@ -281,15 +312,7 @@ def plant_derivative(x: np.ndarray, tau: np.ndarray, v_c: np.ndarray,
     cphi, sphi = math.cos(x[3]), math.sin(x[3])
     cth, sth = math.cos(x[4]), math.sin(x[4])
     cpsi, spsi = math.cos(x[5]), math.sin(x[5])
-    r00 = cpsi * cth
-    r01 = -spsi * cphi + cpsi * sth * sphi
-    r02 = spsi * sphi + cpsi * cphi * sth
-    r10 = spsi * cth
-    r11 = cpsi * cphi + sphi * sth * spsi
-    r12 = -cpsi * sphi + sth * spsi * cphi
-    r20 = -sth
-    r21 = cth * sphi
-    r22 = cth * cphi
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rzyx(cphi, sphi, cth, sth, cpsi, spsi)
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     # ν_c = Rᵀ v_c (linear part), ν_r = ν − ν_c.
     c0 = r00 * v_c[0] + r10 * v_c[1] + r20 * v_c[2]
@@ -310,12 +333,7 @@ def plant_derivative(x: np.ndarray, tau: np.ndarray, v_c: np.ndarray,
     xdot[0] = r00 * u + r01 * v + r02 * w
     xdot[1] = r10 * u + r11 * v + r12 * w
     xdot[2] = r20 * u + r21 * v + r22 * w
-    if abs(cth) < 1e-6:
-        cth = 1e-6 if cth >= 0 else -1e-6
-    tth = sth / cth
-    xdot[3] = p + sphi * tth * q + cphi * tth * r
-    xdot[4] = cphi * q - sphi * r
-    xdot[5] = (sphi * q + cphi * r) / cth
+    xdot[3], xdot[4], xdot[5], _, _ = euler_rates(cphi, sphi, cth, sth, p, q, r)
 
 
 @nb.njit(**INLINE)
@@ -414,13 +432,8 @@ def computed_torque(eta: np.ndarray, nu: np.ndarray, ref_p: np.ndarray,
         s3[0, i] = nu[i] + s3[1, i]
     phi, theta = eta[3], eta[4]
     cphi, sphi, cth, sth = tr[0], tr[1], tr[2], tr[3]
-    if abs(cth) < 1e-6:
-        cth = 1e-6 if cth >= 0 else -1e-6
-    tth = sth / cth
-    # Euler rates Θ̇ = T ω.
-    phid = w0 + sphi * tth * w1 + cphi * tth * w2
-    thd = cphi * w1 - sphi * w2
-    psid = (sphi * w1 + cphi * w2) / cth
+    # Euler rates Θ̇ = T ω (cos θ guarded, as the Ṫ ω terms below use it).
+    phid, thd, psid, cth, tth = euler_rates(cphi, sphi, cth, sth, w0, w1, w2)
     for i in range(3):
         pp = eta[i] + R[i, 0] * rp[0] + R[i, 1] * rp[1] + R[i, 2] * rp[2]
         vp = R[i, 0] * s3[0, 0] + R[i, 1] * s3[0, 1] + R[i, 2] * s3[0, 2]

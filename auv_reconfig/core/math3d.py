@@ -13,27 +13,50 @@ def Smtrx(a: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+# |cos θ| is held at least this where T(Θ) is evaluated: T is singular at θ = ±90°.
+COS_THETA_GUARD = 1e-6
+
+
+def rzyx_entries(cphi: float, sphi: float, cth: float, sth: float, cpsi: float,
+                 spsi: float) -> tuple[float, float, float, float, float, float, float, float,
+                                       float]:
+    """R_b^n(Θ)'s nine entries row by row from the angles' cosines and sines (eq. 2.18).
+
+    Plain arithmetic, the one place the rotation is written: ``Rzyx`` builds the
+    matrix from it, and both numba kernels inline it (``kernels.rzyx``).
+    """
+    return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
+            spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
+            -sth, cth * sphi, cth * cphi)
+
+
+def euler_rates(cphi: float, sphi: float, cth: float, sth: float, p: float, q: float,
+                r: float) -> tuple[float, float, float, float, float]:
+    """Θ̇ = T(Θ) ω (eq. 2.28) for ω = (p, q, r): (φ̇, θ̇, ψ̇, cos θ, tan θ), cos θ guarded.
+
+    The guarded cos θ and its tan θ are returned for the Ṫ ω terms that follow.
+    ``Tzyx`` and both numba kernels (``kernels.euler_rates``) use it.
+    """
+    if abs(cth) < COS_THETA_GUARD:
+        cth = COS_THETA_GUARD if cth >= 0 else -COS_THETA_GUARD
+    tth = sth / cth
+    return p + sphi * tth * q + cphi * tth * r, cphi * q - sphi * r, (sphi * q + cphi * r) / cth, \
+        cth, tth
+
+
 def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:  # noqa: N802 - Fossen's symbol
     """Rotation matrix R_b^n(Θ) from body FRD to NED (Fossen 2011, eq. 2.18)."""
-    cphi, sphi = np.cos(phi), np.sin(phi)
-    cth, sth = np.cos(theta), np.sin(theta)
-    cpsi, spsi = np.cos(psi), np.sin(psi)
-    return np.array([
-        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-        [-sth, cth * sphi, cth * cphi],
-    ])
+    return np.array(rzyx_entries(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
+                                 np.cos(psi), np.sin(psi))).reshape(3, 3)
 
 
 def Tzyx(phi: float, theta: float) -> np.ndarray:  # noqa: N802 - Fossen's symbol
-    """Euler-angle rate matrix T(Θ), Θ̇ = T ω (Fossen 2011, eq. 2.28); singular at θ = ±90°."""
-    cphi, sphi = np.cos(phi), np.sin(phi)
-    cth, tth = np.cos(theta), np.tan(theta)
-    return np.array([
-        [1.0, sphi * tth, cphi * tth],
-        [0.0, cphi, -sphi],
-        [0.0, sphi / cth, cphi / cth],
-    ])
+    """Euler-angle rate matrix T(Θ), Θ̇ = T ω (Fossen 2011, eq. 2.28), cos θ guarded.
+
+    Its columns are ``euler_rates`` of the unit rates.
+    """
+    c, s = (np.cos(phi), np.sin(phi)), (np.cos(theta), np.sin(theta))
+    return np.array([euler_rates(*c, *s, *w)[:3] for w in np.eye(3)]).T
 
 
 def J(eta: np.ndarray) -> np.ndarray:  # noqa: N802 - Fossen's symbol

@@ -80,7 +80,7 @@ from llvmlite import ir as llvm_ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from . import kernels
+from . import kernels, math3d
 from .kernels import (
     DIVERGENCE_ERROR,
     DIVERGENCE_SPEED,
@@ -101,12 +101,17 @@ from .kernels import (
     PlantParams,
     TaskRef,
     Truth,
+    euler_rates,
     no_stop,
+    rzyx,
     stop_requested,
 )
 from .kernels import OUT_DONE as _OUT_DONE
 from .kernels import OUT_ENERGY as _OUT_ENERGY
 from .kernels import OUT_STATUS as _OUT_STATUS
+
+# Stages inline the scalar kernels' shared pieces and math3d's rotation (see there).
+kernels.forget_stale_cache(__file__, (kernels.__file__, math3d.__file__))
 
 # Fast math without 'nnan'/'ninf' (divergence checks must see NaN and inf) and without
 # 'reassoc' (it lets LLVM fold the three-part range reduction of _sincos back into one
@@ -277,20 +282,12 @@ def _trig(S, b, src, dst):
 
 
 @nb.njit(**INLINE)
-def _rotation(cphi, sphi, cth, sth, cpsi, spsi):
-    """R(φ, θ, ψ) (body to NED, Fossen's zyx) from the angles' cosines and sines, row by row."""
-    return (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth,
-            spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi,
-            -sth, cth * sphi, cth * cphi)
-
-
-@nb.njit(**INLINE)
 def _control(S, b):
     """``kernels.computed_torque`` on the measured rows XM/TRM: τ_d -> TAUD, e -> ERR."""
     cphi, sphi = S[b + TRM], S[b + TRM + W]
     cth0, sth = S[b + TRM + 2 * W], S[b + TRM + 3 * W]
     cpsi, spsi = S[b + TRM + 4 * W], S[b + TRM + 5 * W]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth0, sth, cpsi, spsi)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rzyx(cphi, sphi, cth0, sth, cpsi, spsi)
     e0, e1, e2 = S[b + XM], S[b + XM + W], S[b + XM + 2 * W]
     n0, n1, n2 = S[b + XM + 6 * W], S[b + XM + 7 * W], S[b + XM + 8 * W]
     w0, w1, w2 = S[b + XM + 9 * W], S[b + XM + 10 * W], S[b + XM + 11 * W]
@@ -300,13 +297,7 @@ def _control(S, b):
     o1 = w2 * rp0 - w0 * rp2
     o2 = w0 * rp1 - w1 * rp0
     v0, v1, v2 = n0 + o0, n1 + o1, n2 + o2
-    cth = cth0
-    if abs(cth) < 1e-6:
-        cth = 1e-6 if cth >= 0 else -1e-6
-    tth = sth / cth
-    phid = w0 + sphi * tth * w1 + cphi * tth * w2
-    thd = cphi * w1 - sphi * w2
-    psid = (sphi * w1 + cphi * w2) / cth
+    phid, thd, psid, cth, tth = euler_rates(cphi, sphi, cth0, sth, w0, w1, w2)
     c = b + C_REF
     pp0 = e0 + r00 * rp0 + r01 * rp1 + r02 * rp2
     pp1 = e1 + r10 * rp0 + r11 * rp1 + r12 * rp2
@@ -529,7 +520,7 @@ def _metrics(S, b, n, rt):
     cphi, sphi = S[b + TR], S[b + TR + W]
     cth, sth = S[b + TR + 2 * W], S[b + TR + 3 * W]
     cpsi, spsi = S[b + TR + 4 * W], S[b + TR + 5 * W]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth, sth, cpsi, spsi)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rzyx(cphi, sphi, cth, sth, cpsi, spsi)
     e0, e1, e2 = S[b + X], S[b + X + W], S[b + X + 2 * W]
     phi, theta, psi = S[b + X + 3 * W], S[b + X + 4 * W], S[b + X + 5 * W]
     rp0, rp1, rp2 = S[b + RP], S[b + RP + W], S[b + RP + 2 * W]
@@ -608,7 +599,7 @@ def _derivative(S, b, src, tr, e):  # noqa: N803
     cphi, sphi = S[b + tr], S[b + tr + W]
     cth, sth = S[b + tr + 2 * W], S[b + tr + 3 * W]
     cpsi, spsi = S[b + tr + 4 * W], S[b + tr + 5 * W]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(cphi, sphi, cth, sth, cpsi, spsi)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rzyx(cphi, sphi, cth, sth, cpsi, spsi)
     u, v, w = S[b + src + 6 * W], S[b + src + 7 * W], S[b + src + 8 * W]
     p, q, r = S[b + src + 9 * W], S[b + src + 10 * W], S[b + src + 11 * W]
     vc0, vc1, vc2 = S[b + VC], S[b + VC + W], S[b + VC + 2 * W]
@@ -644,12 +635,7 @@ def _derivative(S, b, src, tr, e):  # noqa: N803
     d0 = r00 * u + r01 * v + r02 * w
     d1 = r10 * u + r11 * v + r12 * w
     d2 = r20 * u + r21 * v + r22 * w
-    if abs(cth) < 1e-6:
-        cth = 1e-6 if cth >= 0 else -1e-6
-    tth = sth / cth
-    d3 = p + sphi * tth * q + cphi * tth * r
-    d4 = cphi * q - sphi * r
-    d5 = (sphi * q + cphi * r) / cth
+    d3, d4, d5, _, _ = euler_rates(cphi, sphi, cth, sth, p, q, r)
     o = b + D
     S[o] = d0
     S[o + W] = d1

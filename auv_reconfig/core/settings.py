@@ -15,6 +15,15 @@ ALGORITHMS = ("ga", "nsga2")
 AGGREGATES = ("mean_worst", "cvar")
 SAMPLING = ("lhs", "uniform", "corners", "mixed")
 VALIDATION = ("corners", "none")
+# The settings that take one of a few words, and those words.
+CHOICES = {"algorithm": ALGORITHMS, "aggregate": AGGREGATES, "sampling": SAMPLING,
+           "validate": VALIDATION}
+
+
+def check_choice(name: str, value: object) -> str | None:
+    """Why ``value`` is not one of setting ``name``'s words (one line), or None."""
+    words = CHOICES[name]
+    return None if value in words else f"{name}: must be one of {', '.join(words)}, got {value!r}"
 
 # A task flown with a larger tracking RMS than this lost control (the study's rule, and a
 # mission task's default tolerance), m: ten times a 1 cm inspection accuracy.
@@ -85,21 +94,13 @@ class OptimizerSettings:
             why = check_budget(name, getattr(self, name))
             if why:
                 raise ValueError(why)
-        if self.algorithm not in ALGORITHMS:
-            raise ValueError(f"algorithm: must be one of {', '.join(ALGORITHMS)}, got "
-                             f"{self.algorithm!r}")
-        if self.aggregate not in AGGREGATES:
-            raise ValueError(f"aggregate: must be one of {', '.join(AGGREGATES)}, got "
-                             f"{self.aggregate!r}")
+        for name in CHOICES:
+            why = check_choice(name, getattr(self, name))
+            if why:
+                raise ValueError(why)
         if self.aggregate == "cvar" and not 0.0 < self.beta <= 1.0:
             raise ValueError(f"beta: with aggregate cvar it is the tail fraction, in (0, 1], "
                              f"got {self.beta!r}")
-        if self.sampling not in SAMPLING:
-            raise ValueError(f"sampling: must be one of {', '.join(SAMPLING)}, got "
-                             f"{self.sampling!r}")
-        if self.validate not in VALIDATION:
-            raise ValueError(f"validate: must be one of {', '.join(VALIDATION)}, got "
-                             f"{self.validate!r}")
         if not (_num(self.augment_at) and 0.0 < self.augment_at < 1.0):
             raise ValueError(f"augment_at: must be a fraction in (0, 1), got {self.augment_at!r}")
         for name, hi in (("elite", 1000), ("adversarial", 64)):

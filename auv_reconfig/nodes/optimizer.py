@@ -53,14 +53,7 @@ from std_srvs.srv import Trigger
 from auv_reconfig.core import defaults
 from auv_reconfig.core import optimizer as core_optimizer
 from auv_reconfig.core.refinement import refine
-from auv_reconfig.core.settings import (
-    AGGREGATES,
-    ALGORITHMS,
-    BUDGET_LIMITS,
-    SAMPLING,
-    VALIDATION,
-    check_budget,
-)
+from auv_reconfig.core.settings import BUDGET_LIMITS, check_budget, check_choice
 from auv_reconfig.core.tasks import Task
 from auv_reconfig.core.vehicle import load_vehicle
 from auv_reconfig.graph import names
@@ -79,9 +72,8 @@ from auv_reconfig_interfaces.msg import (
 from auv_reconfig_interfaces.srv import Reconfigure
 
 
-def _choice(name, choices):
-    return lambda v: None if v in choices else f'{name}: must be one of {", ".join(choices)}, ' \
-        f'got {v!r}'
+def _choice(name):
+    return lambda v: check_choice(name, v)
 
 
 def _limits(name):
@@ -96,8 +88,7 @@ PARAMS = [
           'runs at the lower priority set by nice, so the loop keeps its rate', lo=0, hi=256),
     Param('nice', 10, 'OS priority increment of the search (0..19; higher = politer to the '
           'control loop)', lo=0, hi=19, read_only=True),
-    Param('algorithm', 'ga', 'search algorithm: ga or nsga2', check=_choice('algorithm',
-                                                                            ALGORITHMS)),
+    Param('algorithm', 'ga', 'search algorithm: ga or nsga2', check=_choice('algorithm')),
     Param('w_track', 1.0, 'weight of the tracking objective', lo=0.0, hi=1e6),
     Param('w_energy', 0.5, 'weight of the energy objective', lo=0.0, hi=1e6),
     Param('population', defaults.POPULATION, 'GA population when a request says 0',
@@ -112,12 +103,12 @@ PARAMS = [
     Param('beta', 1.0, 'weight of the worst member in J = mean + beta * worst when a request '
           'says 0 (with aggregate cvar: the tail fraction)', lo=1e-6, hi=100.0),
     Param('aggregate', 'mean_worst', 'robust aggregate: mean_worst or cvar',
-          check=_choice('aggregate', AGGREGATES)),
+          check=_choice('aggregate')),
     Param('sampling', 'lhs', 'how the truth plants are drawn: lhs (Latin hypercube over the '
-          'uncertainty block), uniform, corners or mixed', check=_choice('sampling', SAMPLING)),
+          'uncertainty block), uniform, corners or mixed', check=_choice('sampling')),
     Param('validate', 'corners', 'with an ensemble: check the best candidates on every corner '
           'of the uncertainty block too and answer with the best of them (corners), or not '
-          '(none)', check=_choice('validate', VALIDATION)),
+          '(none)', check=_choice('validate')),
     Param('cache', True, 'reuse earlier results for the same vehicle, task and budget'),
 ]
 _SETTINGS = ('algorithm', 'w_track', 'w_energy', 'aggregate', 'sampling', 'validate')

@@ -34,14 +34,18 @@ def test_only_the_modules_cache_files_older_than_a_source_go(tmp_path):
     assert kernels.forget_stale_cache(str(module), (str(source),), cache) == 0
 
 
-def test_the_kernels_share_one_rotation_and_euler_rate_map():
-    """Both kernels compile math3d's functions (no copy of the formulas of their own)."""
+def test_the_kernels_share_one_rotation_euler_rate_map_and_force_model():
+    """Both kernels compile math3d's functions and one force model (no copies of their own)."""
     assert kernels.rzyx.py_func is math3d.rzyx_entries
     assert kernels.euler_rates.py_func is math3d.euler_rates
     assert vkernels.rzyx is kernels.rzyx and vkernels.euler_rates is kernels.euler_rates
     for module in (kernels, vkernels):
         text = Path(module.__file__).read_text()
         assert '1e-6' not in text and 'cpsi * cth' not in text, module.__name__
+    # The model's forces (C(ν)ν + D(ν)ν + g(η)) are written once, in kernels.model_forces.
+    both = Path(kernels.__file__).read_text() + Path(vkernels.__file__).read_text()
+    assert both.count('wxv0 = q * w - r * v') == 1
+    assert vkernels.model_forces is kernels.model_forces
 
 
 def test_the_euler_rate_map_is_guarded_at_ninety_degrees():

@@ -250,19 +250,24 @@ def rot(tr: np.ndarray, R: np.ndarray) -> None:  # noqa: N803
     R[2, 0], R[2, 1], R[2, 2] = r[6], r[7], r[8]
 
 
+Vec3 = tuple[float, float, float]
+Vec6 = tuple[float, float, float, float, float, float]
+
+
 @nb.njit(**INLINE)
-def forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
-           u: float, v: float, w: float, p: float, q: float, r: float,
-           Io: np.ndarray, am: np.ndarray, dl: np.ndarray, dq: np.ndarray,  # noqa: N803
-           rg: np.ndarray, rb: np.ndarray, m: float, W: float,  # noqa: N803
-           Bf: float) -> tuple[float, float, float, float, float, float]:  # noqa: N803
-    """C(ν)ν + D(ν)ν + g(η) as a 6-tuple of scalars (kept in registers when inlined).
+def model_forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
+                 u: float, v: float, w: float, p: float, q: float, r: float,
+                 Io: tuple[float, ...], am: Vec6, dl: Vec6, dq: Vec6,  # noqa: N803
+                 rg: Vec3, rb: Vec3, m: float, W: float, Bf: float) -> Vec6:  # noqa: N803
+    """C(ν)ν + D(ν)ν + g(η) as a 6-tuple of scalars, the model given as scalars too.
 
     Rigid body: linear-velocity-independent C_RB (Fossen 2011, eq. 3.60); added
     mass: C_A of a diagonal M_A (eq. 3.46), (−A1 × ω, −A1 × v − A2 × ω);
-    damping linear plus quadratic; restoring g(η) (eq. 4.6). ``Io`` inertia about
-    the origin, ``am``/``dl``/``dq`` diagonal added mass and damping, ``rg``/``rb``
-    CG and CB, ``m`` mass, ``W``/``Bf`` weight and buoyancy.
+    damping linear plus quadratic; restoring g(η) (eq. 4.6). ``Io`` the inertia
+    about the origin row by row (9), ``am``/``dl``/``dq`` diagonal added mass and
+    damping, ``rg``/``rb`` CG and CB, ``m`` mass, ``W``/``Bf`` weight and buoyancy.
+    The one place the model's forces are written: ``forces`` (this kernel's arrays)
+    and the vectorised kernel's ``_forces`` (its rows) both inline it.
     """
     xg, yg, zg = rg[0], rg[1], rg[2]
     xb, yb, zb = rb[0], rb[1], rb[2]
@@ -272,9 +277,9 @@ def forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
     rgxw0 = yg * r - zg * q
     rgxw1 = zg * p - xg * r
     rgxw2 = xg * q - yg * p
-    iw0 = Io[0, 0] * p + Io[0, 1] * q + Io[0, 2] * r
-    iw1 = Io[1, 0] * p + Io[1, 1] * q + Io[1, 2] * r
-    iw2 = Io[2, 0] * p + Io[2, 1] * q + Io[2, 2] * r
+    iw0 = Io[0] * p + Io[1] * q + Io[2] * r
+    iw1 = Io[3] * p + Io[4] * q + Io[5] * r
+    iw2 = Io[6] * p + Io[7] * q + Io[8] * r
     a10, a11, a12 = am[0] * u, am[1] * v, am[2] * w
     a20, a21, a22 = am[3] * p, am[4] * q, am[5] * r
     wb = W - Bf
@@ -297,6 +302,23 @@ def forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
           - (a10 * v - a11 * u) - (a20 * q - a21 * p)
           + (dl[5] + dq[5] * abs(r)) * r - mx * cth * sphi - my * sth)
     return f0, f1, f2, f3, f4, f5
+
+
+
+@nb.njit(**INLINE)
+def forces(cphi: float, sphi: float, cth: float, sth: float,  # noqa: N803
+           u: float, v: float, w: float, p: float, q: float, r: float,
+           Io: np.ndarray, am: np.ndarray, dl: np.ndarray, dq: np.ndarray,  # noqa: N803
+           rg: np.ndarray, rb: np.ndarray, m: float, W: float,  # noqa: N803
+           Bf: float) -> Vec6:  # noqa: N803
+    """``model_forces`` of a model given as arrays: ``Io`` (3, 3), the others (6,) or (3,)."""
+    return model_forces(
+        cphi, sphi, cth, sth, u, v, w, p, q, r,
+        (Io[0, 0], Io[0, 1], Io[0, 2], Io[1, 0], Io[1, 1], Io[1, 2], Io[2, 0], Io[2, 1],
+         Io[2, 2]),
+        (am[0], am[1], am[2], am[3], am[4], am[5]), (dl[0], dl[1], dl[2], dl[3], dl[4], dl[5]),
+        (dq[0], dq[1], dq[2], dq[3], dq[4], dq[5]), (rg[0], rg[1], rg[2]), (rb[0], rb[1], rb[2]),
+        m, W, Bf)
 
 
 @nb.njit(**INLINE)

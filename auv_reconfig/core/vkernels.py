@@ -102,6 +102,7 @@ from .kernels import (
     TaskRef,
     Truth,
     euler_rates,
+    model_forces,
     no_stop,
     rzyx,
     stop_requested,
@@ -230,45 +231,24 @@ def _wrap(a):
 
 @nb.njit(**INLINE)
 def _forces(S, o, st, cphi, sphi, cth, sth, u, v, w, p, q, r):  # noqa: N803
-    """``kernels.forces`` with the model read from S: Io at S[o], then am, dl, dq, rg, rb, m, W, B.
+    """``kernels.model_forces`` with the model read from S (Io at S[o], then am ... B).
 
-    ``st`` is the stride between values (BLOCK: rows of one lane).
+    The order is Io (9), am, dl, dq (6 each), rg, rb (3 each), m, W, B; ``st`` is the
+    stride between values (BLOCK: rows of one lane).
     """
-    xg, yg, zg = S[o + 27 * st], S[o + 28 * st], S[o + 29 * st]
-    xb, yb, zb = S[o + 30 * st], S[o + 31 * st], S[o + 32 * st]
-    m, Wt, Bf = S[o + 33 * st], S[o + 34 * st], S[o + 35 * st]  # noqa: N806
-    wxv0 = q * w - r * v
-    wxv1 = r * u - p * w
-    wxv2 = p * v - q * u
-    rgxw0 = yg * r - zg * q
-    rgxw1 = zg * p - xg * r
-    rgxw2 = xg * q - yg * p
-    iw0 = S[o] * p + S[o + st] * q + S[o + 2 * st] * r
-    iw1 = S[o + 3 * st] * p + S[o + 4 * st] * q + S[o + 5 * st] * r
-    iw2 = S[o + 6 * st] * p + S[o + 7 * st] * q + S[o + 8 * st] * r
-    a10, a11, a12 = S[o + 9 * st] * u, S[o + 10 * st] * v, S[o + 11 * st] * w
-    a20, a21, a22 = S[o + 12 * st] * p, S[o + 13 * st] * q, S[o + 14 * st] * r
-    wb = Wt - Bf
-    mx = xg * Wt - xb * Bf
-    my = yg * Wt - yb * Bf
-    mz = zg * Wt - zb * Bf
-    dl, dq = o + 15 * st, o + 21 * st
-    f0 = (m * (wxv0 - (q * rgxw2 - r * rgxw1)) - (a11 * r - a12 * q)
-          + (S[dl] + S[dq] * abs(u)) * u + wb * sth)
-    f1 = (m * (wxv1 - (r * rgxw0 - p * rgxw2)) - (a12 * p - a10 * r)
-          + (S[dl + st] + S[dq + st] * abs(v)) * v - wb * cth * sphi)
-    f2 = (m * (wxv2 - (p * rgxw1 - q * rgxw0)) - (a10 * q - a11 * p)
-          + (S[dl + 2 * st] + S[dq + 2 * st] * abs(w)) * w - wb * cth * cphi)
-    f3 = (m * (yg * wxv2 - zg * wxv1) - (iw1 * r - iw2 * q)
-          - (a11 * w - a12 * v) - (a21 * r - a22 * q)
-          + (S[dl + 3 * st] + S[dq + 3 * st] * abs(p)) * p - my * cth * cphi + mz * cth * sphi)
-    f4 = (m * (zg * wxv0 - xg * wxv2) - (iw2 * p - iw0 * r)
-          - (a12 * u - a10 * w) - (a22 * p - a20 * r)
-          + (S[dl + 4 * st] + S[dq + 4 * st] * abs(q)) * q + mz * sth + mx * cth * cphi)
-    f5 = (m * (xg * wxv1 - yg * wxv0) - (iw0 * q - iw1 * p)
-          - (a10 * v - a11 * u) - (a20 * q - a21 * p)
-          + (S[dl + 5 * st] + S[dq + 5 * st] * abs(r)) * r - mx * cth * sphi - my * sth)
-    return f0, f1, f2, f3, f4, f5
+    return model_forces(
+        cphi, sphi, cth, sth, u, v, w, p, q, r,
+        (S[o], S[o + st], S[o + 2 * st], S[o + 3 * st], S[o + 4 * st], S[o + 5 * st],
+         S[o + 6 * st], S[o + 7 * st], S[o + 8 * st]),
+        (S[o + 9 * st], S[o + 10 * st], S[o + 11 * st], S[o + 12 * st], S[o + 13 * st],
+         S[o + 14 * st]),
+        (S[o + 15 * st], S[o + 16 * st], S[o + 17 * st], S[o + 18 * st], S[o + 19 * st],
+         S[o + 20 * st]),
+        (S[o + 21 * st], S[o + 22 * st], S[o + 23 * st], S[o + 24 * st], S[o + 25 * st],
+         S[o + 26 * st]),
+        (S[o + 27 * st], S[o + 28 * st], S[o + 29 * st]),
+        (S[o + 30 * st], S[o + 31 * st], S[o + 32 * st]),
+        S[o + 33 * st], S[o + 34 * st], S[o + 35 * st])
 
 
 # -- stages: each works on lane b of the block, called in ``for b in range(W)`` ---------

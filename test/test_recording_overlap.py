@@ -33,3 +33,31 @@ def test_after_the_window_nothing_is_taken_for_a_copy_and_topics_are_apart():
     o.resubscribed('t', now=1.0)
     assert _record(o, 'u', [b'x'], now=1.1) == [b'x']  # another topic: not a replay
     assert _record(o, 't', [b'x'], now=1.6) == [b'x']  # too late to be the replay
+
+
+def test_a_stale_message_after_the_swap_is_recorded_once_whichever_copy_comes_first():
+    # The old subscription still delivers what it had taken; the new one's replay
+    # of the same latched status then follows: recorded once, not ending the replay.
+    o = Overlap()
+    o.resubscribed('t', now=1.0)
+    assert not o.is_copy('t', b'waiting', 1.01, stale=True)
+    assert o.is_copy('t', b'waiting', 1.02)
+    assert _record(o, 't', [b'next'], now=1.03) == [b'next']
+    # The other order: the new subscription delivers first, the old one's copy is dropped.
+    o.resubscribed('t', now=2.0)
+    assert not o.is_copy('t', b'later', 2.01)
+    assert o.is_copy('t', b'later', 2.02, stale=True)
+    # A stale message the new subscription never saw is new, and recorded.
+    assert not o.is_copy('t', b'only-old', 2.03, stale=True)
+
+
+def test_stale_messages_keep_their_repeats_and_the_window_still_closes():
+    o = Overlap(window=0.5)
+    _record(o, 't', [b'ok'], now=0.0)
+    o.resubscribed('t', now=1.0)
+    # History replay of one 'ok', then the old subscription's queued second 'ok'
+    # (a genuine repeat), then the new subscription's copy of that repeat.
+    assert o.is_copy('t', b'ok', 1.1)
+    assert not o.is_copy('t', b'ok', 1.2, stale=True)
+    assert o.is_copy('t', b'ok', 1.3)
+    assert not o.is_copy('t', b'ok', 1.6, stale=True)  # after the window: recorded

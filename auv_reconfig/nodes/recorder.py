@@ -161,6 +161,7 @@ class Recorder(SuiteNode):
             self.bag.add_metadata('auv_reconfig', {**custom, 'recorder_start':
                                                    datetime.now(UTC).isoformat()})
         self._subs = {}  # name -> (subscription, type, (reliability, durability))
+        self._current = {}  # name -> the serial of its live subscription (older ones are stale)
         self.last_message = time.monotonic()
         self.taken = 0  # messages taken from DDS (duplicates included)
         self._overlap = Overlap()  # what a resubscription delivers again (recorded once)
@@ -209,8 +210,10 @@ class Recorder(SuiteNode):
         # log; the QoS is matched to the publishers'): a subscription re-created while the
         # events executor spins is then not the case of rclpy issue 1644 (destroying an
         # entity *with* event callbacks).
-        sub = self.create_subscription(cls, name, lambda data, n=name: self._on_message(n, data),
-                                       qos, raw=True, event_callbacks=NO_EVENTS)
+        serial = self._current[name] = self._current.get(name, 0) + 1
+        sub = self.create_subscription(
+            cls, name, lambda data, n=name, s=serial: self._on_message(n, data, s),
+            qos, raw=True, event_callbacks=NO_EVENTS)
         if current is not None:
             if current[0] is not None:
                 self.destroy_subscription(current[0])
@@ -256,11 +259,14 @@ class Recorder(SuiteNode):
         msg.messages = [int(counts.get(r[0], 0)) for r in rows]
         self.pub_status.publish(msg)
 
-    def _on_message(self, name, data):
+    def _on_message(self, name, data, serial):
         now = time.time_ns()
         self.taken += 1
         self.last_message = time.monotonic()
-        if self._overlap.is_copy(name, data, self.last_message):
+        # A message the replaced subscription had already taken may still arrive after the
+        # swap: it is new, or the copy of one the new subscription delivered (Overlap).
+        stale = serial != self._current[name]
+        if self._overlap.is_copy(name, data, self.last_message, stale=stale):
             return
         if self.bag.failure is not None:
             return  # the bag ended at its last complete chunk; the node is stopping

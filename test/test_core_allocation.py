@@ -286,6 +286,35 @@ def test_allocator_refuses_a_non_finite_wrench(vehicles):
         alloc.solve([1.0, 2.0, 3.0])
 
 
+def test_allocator_refuses_angles_weights_and_efficiencies_of_the_wrong_size(vehicles):
+    """The compiled rebuild reads N angles, 6 weights and N efficiencies: others are refused."""
+    v = vehicles["rsm"]
+    t = v.thrusters
+    zeros = np.zeros(t.n)
+    with pytest.raises(ValueError, match="weights"):
+        allocation.Allocator(t, [1.0, 1.0, 1.0], zeros, zeros)
+    with pytest.raises(ValueError, match="efficiency"):
+        allocation.Allocator(t, v.allocation_weights, zeros, zeros, efficiency=[1.0])
+    alloc = allocation.Allocator(t, v.allocation_weights, zeros, zeros)
+    with pytest.raises(ValueError, match="angles"):
+        alloc.set_angles(np.zeros(t.n + 1), zeros)
+
+
+def test_the_compiled_rebuild_equals_the_numpy_matrices(vehicles):
+    """B, Pm and H of ``set_angles`` (kernels.servo_matrices) equal the numpy formulas."""
+    v = vehicles["rsm"]
+    t = v.thrusters
+    rng = np.random.default_rng(3)
+    eff = rng.uniform(0.2, 1.0, t.n)
+    az, el = rng.uniform(-1.0, 1.0, t.n), rng.uniform(-0.5, 0.5, t.n)
+    alloc = allocation.Allocator(t, v.allocation_weights, az, el, efficiency=eff)
+    b = thrusters.control_matrix(t.positions, az, el) * eff
+    pm, h = allocation.allocation_matrices(b, v.allocation_weights)
+    np.testing.assert_array_equal(alloc.B, b)
+    np.testing.assert_allclose(alloc.Pm, pm, rtol=0, atol=1e-13 * np.abs(pm).max())
+    np.testing.assert_allclose(alloc.H, h, rtol=1e-13)
+
+
 def test_batched_allocation_matrices_match_single(vehicles):
     """allocation_matrices on a (P, 6, N) stack equals P single calls (the rollout's path)."""
     vehicle = vehicles["rsm"]

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import kernels
 from .kernels import REGULARISATION  # one constant for this and the kernels
-from .thrusters import ThrusterSet, control_matrix
+from .thrusters import ThrusterSet
 
 
 def allocation_matrices(B: ArrayLike, weights: ArrayLike) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
@@ -56,31 +56,49 @@ class Allocator:
                  elevation: ArrayLike, efficiency: ArrayLike | None = None):
         self.thrusters = thrusters
         self.weights = np.ascontiguousarray(weights, dtype=float)
+        if self.weights.shape != (6,) or not np.all(np.isfinite(self.weights)):
+            raise ValueError(f"weights: need 6 finite DOF weights, got "
+                             f"{np.ravel(self.weights).tolist()}")
         self.u_min = np.ascontiguousarray(thrusters.u_min)
         self.u_max = np.ascontiguousarray(thrusters.u_max)
         n = thrusters.n
-        self.efficiency = np.ones(n) if efficiency is None else np.array(efficiency, float)
+        self.efficiency = np.ones(n) if efficiency is None else self._checked(efficiency)
         self._scratch = (np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
                          np.empty(n, dtype=np.int64), np.empty(n), np.empty((n, n)),
                          np.empty(n))
+        self._positions = np.ascontiguousarray(thrusters.positions, dtype=float)
+        self._bt = np.empty((6, n))  # B unscaled by the efficiencies (scratch)
         self.set_angles(azimuth, elevation)
 
     def set_angles(self, azimuth: ArrayLike, elevation: ArrayLike) -> None:
-        """Rebuild B(α, β) and its allocation matrices for new thruster angles (rad)."""
-        self.azimuth = np.array(azimuth, dtype=float)
-        self.elevation = np.array(elevation, dtype=float)
-        self.B = np.ascontiguousarray(control_matrix(self.thrusters.positions, self.azimuth,
-                                                     self.elevation) * self.efficiency)
-        Pm, H = allocation_matrices(self.B, self.weights)  # noqa: N806
-        self.Pm, self.H = np.ascontiguousarray(Pm), np.ascontiguousarray(H)
+        """Rebuild B(α, β) and its allocation matrices for new thruster angles (rad).
 
-    def set_efficiency(self, efficiency: ArrayLike) -> None:
-        """Rebuild for new known thruster efficiencies (N,), 0..1."""
+        The rollout's own ``kernels.servo_matrices`` (a few µs; the numpy
+        ``control_matrix`` and ``allocation_matrices`` it equals took 100 µs, and the
+        allocator node rebuilds at every step the measured angles move).
+        """
+        n = self.thrusters.n
+        self.azimuth = np.array(azimuth, dtype=float).reshape(-1)
+        self.elevation = np.array(elevation, dtype=float).reshape(-1)
+        if self.azimuth.shape != (n,) or self.elevation.shape != (n,):
+            raise ValueError(f"angles: need {n} azimuths and {n} elevations (rad), got "
+                             f"{self.azimuth.tolist()} and {self.elevation.tolist()}")
+        _u, _g, _state, idx, rhs, L, y = self._scratch  # noqa: N806
+        self.B, self.Pm, self.H = np.empty((6, n)), np.empty((n, 6)), np.empty((n, n))
+        kernels.servo_matrices(np.concatenate([self.azimuth, self.elevation]), n,
+                               self._positions, self.weights, self.efficiency, self._bt,
+                               self.B, self.Pm, self.H, idx, rhs, L, y)
+
+    def _checked(self, efficiency: ArrayLike) -> np.ndarray:
         eff = np.array(efficiency, dtype=float).reshape(-1)
         if eff.shape != (self.thrusters.n,) or not np.all((eff >= 0) & (eff <= 1)):
             raise ValueError(f"efficiency: needs {self.thrusters.n} values in [0, 1], got "
                              f"{eff.tolist()}")
-        self.efficiency = eff
+        return eff
+
+    def set_efficiency(self, efficiency: ArrayLike) -> None:
+        """Rebuild for new known thruster efficiencies (N,), 0..1."""
+        self.efficiency = self._checked(efficiency)
         self.set_angles(self.azimuth, self.elevation)
 
     def solve(self, tau_d: ArrayLike) -> AllocationResult:

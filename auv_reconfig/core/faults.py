@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from .tasks import Task
 from .thrusters import ThrusterSet
 
@@ -292,13 +293,14 @@ class FaultDetector:
         self.servo_limit = thrusters.max_rate * self.dt
         self._ratio = np.full((self.window, n), np.nan)  # efficiency samples, NaN: none
         self._slot = 0
-        self._still = np.zeros(n, dtype=int)
+        self._enough = np.zeros(n, dtype=bool)  # scratch: thrusters with enough samples
+        self._still = np.zeros(n, dtype=np.int64)
         self.declared = np.ones(n)  # efficiency declared so far (1: healthy)
         self.declared_stuck = np.zeros(n, dtype=bool)
         self.estimate = np.ones(n)
         self.steps = 0
-        # (thrust, angles) of the previous step
-        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # thrust (N,) and angles with their targets (4, N) of the previous step
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
         """Forget the history (after a simulator reset)."""
@@ -316,28 +318,24 @@ class FaultDetector:
         ``thrust`` (N,) the thrust measured now, angles (N,) rad measured now and
         their servo targets.
         """
-        thrust = np.asarray(thrust, dtype=float)
-        az, el = np.asarray(azimuth, dtype=float), np.asarray(elevation, dtype=float)
+        n = self.thrusters.n
+        thrust = np.ascontiguousarray(thrust, dtype=float)
+        az = np.ascontiguousarray(azimuth, dtype=float)
+        el = np.ascontiguousarray(elevation, dtype=float)
+        angles = np.array([az, el, np.asarray(az_target, dtype=float),
+                           np.asarray(el_target, dtype=float)])
+        if thrust.shape != (n,) or angles.shape != (4, n):
+            raise ValueError(f"thrust, angles and targets: need {n} values each, got "
+                             f"{thrust.shape[0] if thrust.ndim else 1} thrusts and angles "
+                             f"{angles.shape}")
         found = []
         if self._prev is not None and command is not None:
-            t_prev, az_prev, el_prev, azt_prev, elt_prev = self._prev
-            u = np.asarray(command, dtype=float)
-            x = (1.0 - self.e) * u
-            excited = np.abs(u) >= self.min_command
-            with np.errstate(divide="ignore", invalid="ignore"):
-                self._ratio[self._slot] = np.where(excited, (thrust - self.e * t_prev) / x,
-                                                   np.nan)
+            t_prev, angles_prev = self._prev
+            u = np.ascontiguousarray(command, dtype=float)
+            kernels.efficiency_samples(u, thrust, t_prev, self.e, self.min_command,
+                                       self._ratio, self._slot, self.estimate, self._enough)
             self._slot = (self._slot + 1) % self.window
-            seen = np.sum(np.isfinite(self._ratio), axis=0)
-            enough = seen >= (self.window + 1) // 2
-            # The median of each column's finite samples (np.nanmedian's, without its
-            # masked-array path, which cost a millisecond per step): NaNs sort last.
-            ordered = np.sort(self._ratio, axis=0)
-            k = np.maximum(seen, 1)
-            cols = np.arange(ordered.shape[1])
-            median = 0.5 * (ordered[(k - 1) // 2, cols] + ordered[k // 2, cols])
-            self.estimate = np.where(enough, median, self.estimate)
-            for i in np.flatnonzero(enough & (self.estimate < self.efficiency_threshold)):
+            for i in np.flatnonzero(self._enough & (self.estimate < self.efficiency_threshold)):
                 low = self._ratio[:, i][self._ratio[:, i] < self.efficiency_threshold]
                 eff = float(np.clip(np.median(low), 0.0, 1.0))
                 if eff < self.dead_threshold:
@@ -350,20 +348,13 @@ class FaultDetector:
                          ThrusterFault(self.thrusters.names[i], "efficiency",
                                        efficiency=round(eff, 2)))
                 found.append((int(i), fault))
-            still = np.zeros(self.thrusters.n, dtype=bool)
-            for prev, now, target in ((az_prev, az, azt_prev), (el_prev, el, elt_prev)):
-                want = np.clip((target - prev) * self.servo_gain, -self.servo_limit,
-                               self.servo_limit)
-                should_move = np.abs(target - prev) > self.angle_tolerance
-                still |= should_move & (np.abs(now - prev) < 0.1 * np.abs(want))
-            self._still = np.where(still, self._still + 1, 0)
+            kernels.stuck_count(az, el, angles_prev, self.servo_gain, self.servo_limit,
+                                self.angle_tolerance, self._still)
             for i in np.flatnonzero((self._still >= self.stuck_steps) & ~self.declared_stuck):
                 self.declared_stuck[i] = True
                 found.append((int(i), ThrusterFault(self.thrusters.names[i], "stuck_at",
                                                     azimuth=float(az[i]),
                                                     elevation=float(el[i]))))
-        self._prev = (thrust.copy(), az.copy(), el.copy(),
-                      np.asarray(az_target, dtype=float).copy(),
-                      np.asarray(el_target, dtype=float).copy())
+        self._prev = (thrust.copy(), angles)
         self.steps += 1
         return found

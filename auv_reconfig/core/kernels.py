@@ -714,6 +714,66 @@ def servo_matrices(angles: np.ndarray, n: int, positions: np.ndarray, wdof: np.n
             Pm[a, i] = rhs[a]
 
 
+@nb.njit(**JIT)
+def efficiency_samples(u: np.ndarray, thrust: np.ndarray, t_prev: np.ndarray, e: float,
+                       min_command: float, ratio: np.ndarray, slot: int,
+                       estimate: np.ndarray, enough: np.ndarray) -> None:
+    """One step of ``faults.FaultDetector``'s efficiency estimate, in place.
+
+    Row ``slot`` of ``ratio`` (window, N) takes each thruster's efficiency sample
+    (T − e T₀) / ((1 − e) u) for the command ``u`` held over the step (NaN where
+    |u| < ``min_command``: too small to tell); ``enough`` (N,) is set where at
+    least half the window holds samples, and there ``estimate`` (N,) becomes
+    their median. (The numpy version took 90 µs per step for four thrusters.)
+    """
+    window, n = ratio.shape
+    for i in range(n):
+        if abs(u[i]) >= min_command:
+            ratio[slot, i] = (thrust[i] - e * t_prev[i]) / ((1.0 - e) * u[i])
+        else:
+            ratio[slot, i] = np.nan
+    col = np.empty(window)
+    for i in range(n):
+        k = 0
+        for r in range(window):
+            if math.isfinite(ratio[r, i]):
+                col[k] = ratio[r, i]
+                k += 1
+        enough[i] = k >= (window + 1) // 2
+        if enough[i]:
+            ordered = np.sort(col[:k])
+            estimate[i] = 0.5 * (ordered[(k - 1) // 2] + ordered[k // 2])
+
+
+@nb.njit(**INLINE)
+def _not_following(now: float, prev: float, target: float, gain: float, limit: float,
+                   tolerance: float) -> bool:
+    """An angle that should have moved toward ``target`` this step and moved < 10 % of it."""
+    want = (target - prev) * gain
+    if want > limit:
+        want = limit
+    elif want < -limit:
+        want = -limit
+    return abs(target - prev) > tolerance and abs(now - prev) < 0.1 * abs(want)
+
+
+@nb.njit(**JIT)
+def stuck_count(azimuth: np.ndarray, elevation: np.ndarray, prev: np.ndarray,
+                gain: float, limit: float, tolerance: float, still: np.ndarray) -> None:
+    """Count, per thruster, the steps in a row its servo did not follow, in place.
+
+    ``prev`` (4, N): the previous step's azimuths, elevations and their targets;
+    the servo there moves by sat_{±limit}((α* − α) ``gain``) (``plant``).
+    """
+    for i in range(azimuth.shape[0]):
+        if (_not_following(azimuth[i], prev[0, i], prev[2, i], gain, limit, tolerance)
+                or _not_following(elevation[i], prev[1, i], prev[3, i], gain, limit,
+                                  tolerance)):
+            still[i] += 1
+        else:
+            still[i] = 0
+
+
 @nb.njit(**INLINE)
 def power_sum(thrust: np.ndarray, n: int, k_f: float, k_r: float) -> float:
     """Σ P_i, W, with P = k |T|^1.5 (k_f ahead, k_r astern)."""

@@ -22,6 +22,7 @@ Every ``*_from_msg`` validates and raises ``ValueError`` naming the field.
 """
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -138,22 +139,26 @@ def thruster_state_msg(stamp_ns, names, azimuth, elevation, azimuth_rate, elevat
     return msg
 
 
-def _joint_index(msg, names, suffix, field):
-    index = {name: i for i, name in enumerate(msg.name)}
-    try:
-        return [index[f'{n}_{suffix}'] for n in names]
-    except KeyError as exc:
-        raise ValueError(f'{field}: joint {exc.args[0]!r} is missing (joints: '
-                         f'{list(msg.name)})') from None
+@lru_cache(maxsize=64)
+def _joint_slots(joints, names, suffix):
+    """Indices of ``<name>_<suffix>`` in the tuple ``joints``, or the first name missing."""
+    index = {name: i for i, name in enumerate(joints)}
+    missing = [f'{n}_{suffix}' for n in names if f'{n}_{suffix}' not in index]
+    if missing:
+        return missing[0]
+    return np.array([index[f'{n}_{suffix}'] for n in names], dtype=np.intp)
 
 
 def _joint_values(msg, names, suffix, attr, field):
-    idx = _joint_index(msg, names, suffix, field)
+    # The joint names of a stream rarely change: their indices are computed once.
+    idx = _joint_slots(tuple(msg.name), tuple(names), suffix)
+    if isinstance(idx, str):
+        raise ValueError(f'{field}: joint {idx!r} is missing (joints: {list(msg.name)})')
     values = getattr(msg, attr)
     if len(values) < len(msg.name):
         raise ValueError(f'{field}: {attr} has {len(values)} entries for {len(msg.name)} '
                          'joints')
-    out = np.array([values[i] for i in idx], dtype=float)
+    out = np.asarray(values, dtype=float)[idx]
     if not np.all(np.isfinite(out)):
         raise ValueError(f'{field}: {attr} of {suffix} joints must be finite, got '
                          f'{out.tolist()}')

@@ -35,10 +35,12 @@ plan: setup
 	$(IN_ENV) python -m auv_reconfig.app.cli plan --mission $(PLAN_MISSION) $(PLAN_ARGS)
 
 # The rollout's speed (bench/bench_rollout.py), then the loop's CPU per control step and
-# real-time factor across the node processes (bench/bench_loop.py); each ends in a BENCH line.
+# real-time factor across the node processes (bench/bench_loop.py) and what one message
+# costs the middleware alone (bench/bench_transport.py); each ends in a BENCH line.
 bench: setup
 	$(IN_ENV) python bench/bench_rollout.py
 	$(IN_ENV) python bench/bench_loop.py
+	$(IN_ENV) python bench/bench_transport.py
 
 # results/reconfiguration.{md,json} (the honest study) and results/fault_recovery.{md,json}.
 results: setup

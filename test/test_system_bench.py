@@ -38,3 +38,32 @@ def test_the_loop_bench_prints_cpu_per_step_of_every_way(ros_env):
         assert all(v > 0.0 for v in nodes[:4]), row  # simulator .. supervisor
         recorded = i % 3 != 0  # the first way of each block runs without the recorder
         assert (nodes[4] > 0.0) == recorded, row
+
+
+def test_the_transport_bench_prints_the_cost_of_a_message_and_the_loop_floor(ros_env):
+    run = subprocess.run([sys.executable, 'bench/bench_transport.py', '--runs', '1',
+                          '--round-trips', '200'], cwd=REPO, env=ros_env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    rows = [line for line in run.stdout.splitlines() if 'µs CPU per message' in line]
+    assert len(rows) == 3, run.stdout  # Bool, Odometry, Bool with a second reader
+    bench = dict(re.findall(r'(\w+)=([\d.]+)', run.stdout.split('BENCH', 1)[1]))
+    f = {k: float(v) for k, v in bench.items()}
+    assert set(f) == {'transport_us_per_message', 'transport_us_per_message_odom',
+                      'transport_us_per_message_two_readers', 'loop_floor_ms_per_step',
+                      'loop_floor_ms_per_step_recorded'}
+    assert all(v > 0.0 for k, v in f.items() if k.startswith('transport')), f
+    # The floor is the stated arithmetic of the printed figures (9 messages, 12 or 21 takes).
+    take = f['transport_us_per_message_two_readers'] - f['transport_us_per_message']
+    publish = f['transport_us_per_message'] - take
+    assert f['loop_floor_ms_per_step'] == pytest.approx((9 * publish + 12 * take) / 1000,
+                                                        abs=0.02)
+    assert f['loop_floor_ms_per_step_recorded'] == pytest.approx(
+        (9 * publish + 21 * take) / 1000, abs=0.02)
+
+
+def test_the_transport_bench_refuses_a_run_too_short_to_measure():
+    run = subprocess.run([sys.executable, 'bench/bench_transport.py', '--round-trips', '10'],
+                         cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2
+    assert '--round-trips must be >= 100' in run.stderr and 'Traceback' not in run.stderr

@@ -258,9 +258,13 @@ class Plant:
         kernels.rk4_step(body, tau0, taua, self._e_half, self._e_full, self.v_c, self.dt,
                          *self._truth, k1, k2, k3, k4, xt, tau)
         kernels.lag_thrust(thrust, self._u, eff, self._e_full, self.n)
+        before = np.concatenate([self.azimuth, self.elevation])
         self._servo(self.azimuth, self.azimuth_target, self.azimuth_rate)
         self._servo(self.elevation, self.elevation_target, self.elevation_rate)
-        if np.any(self.azimuth_rate) or np.any(self.elevation_rate):
+        # B only when an angle changed: near its target a servo's step falls below half
+        # an ulp of the angle, which then stays put while the step (its rate) is not 0.
+        if not (np.array_equal(before[:self.n], self.azimuth)
+                and np.array_equal(before[self.n:], self.elevation)):
             self._rebuild_b()
         self.k += 1
 

@@ -327,8 +327,9 @@ def tracking_error(eta: ArrayLike, r_p: ArrayLike, ref_p: ArrayLike) -> np.ndarr
     """Error e = η_d − η_p (6,) of body point ``r_p`` (yaw, roll, pitch wrapped)."""
     eta = np.asarray(eta, dtype=float)
     R = Rzyx(eta[3], eta[4], eta[5])  # noqa: N806
-    e = np.asarray(ref_p, dtype=float) - np.r_[eta[:3] + R @ np.asarray(r_p, dtype=float),
-                                                eta[3:]]
+    # np.concatenate, not np.r_ (whose index-trick parsing cost the supervisor 7 µs a step)
+    e = np.asarray(ref_p, dtype=float) - np.concatenate(
+        (eta[:3] + R @ np.asarray(r_p, dtype=float), eta[3:]))
     e[3:] = wrap_angle(e[3:])
     return e
 

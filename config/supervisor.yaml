@@ -12,6 +12,7 @@
     lookahead_tolerance: 0.5                    # m
     lookahead_margin: 0.7                       # share of the task's remaining wall time
     max_deadline: 30.0                          # wall s a refinement may take at most
+    real_time_factor: 5.0                       # the simulator's pace (0 or .inf: unknown)
     ensemble: 0                                 # 0: the optimizer's default
     beta: 0.0                                   # 0: the optimizer's default
     faults: ['']                                # '<thruster>[=<kind>[:<value>]]@<task>:<s>'

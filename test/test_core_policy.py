@@ -6,7 +6,9 @@ What is tested and why
   at once (no task waits for a search); with no optimizer at all it completes.
 * Never worse than the plan: a refinement is flown at the next task change only
   when it scored lower than the plan on the same plants, and one that comes
-  after its task started is dropped.
+  after its task started is dropped (its objectives kept: the task flew the
+  plan it was scored against). A search's deadline assumes the loop may run at
+  the simulator's pace, however slow it was measured when asked.
 * Faults: the plan's contingency for the thruster is applied at the control
   step after its detection, in the run and before the first task; later tasks
   fly their contingencies; answers computed for the old health are dropped.
@@ -112,6 +114,40 @@ def test_a_late_refinement_is_dropped(mission, two, good):
                     refine=_fake_refine(0.5, good.renamed('late'), wall=200.0), tolerances={})
     assert [r.source for r in f.policy.records] == ['plan'] * 2
     assert f.policy.verdict.verdict == 'complete'
+
+
+def test_a_late_refinement_still_reports_both_objectives(mission, two, good):
+    # Asked at the transit's start (about 20 s of sim left), answered after 6 s of wall:
+    # 30 s of sim at a real-time factor of 5, during the survey, which flies the plan.
+    f = fly_mission(mission.vehicle, two, hand_plan(mission, good),
+                    refine=_fake_refine(0.5, good.renamed('late'), wall=6.0), tolerances={})
+    survey = f.policy.records[1]
+    assert survey.source == 'plan'
+    assert any(e.message.startswith('late: survey') for e in f.policy.events)
+    # The plan flew, the configuration the refinement was asked to beat: both objectives
+    # on the same plants are still the task's.
+    assert (survey.plan_score, survey.refined_score) == (1.0, 0.5)
+
+
+def _at_rest(policy, rtf):
+    n = policy.vehicle.thrusters.n
+    return Observation(0.0, policy.tasks[0].start_pose(), np.zeros(6), np.zeros(n),
+                       np.zeros(n), np.zeros(n), wall=0.0, rtf=rtf)
+
+
+@pytest.mark.parametrize('pace, measured, deadline', [
+    (5.0, 2.0, 0.7 * 100 / 5.0),  # measured while slow: the loop may run at its pace
+    (5.0, 6.0, 0.7 * 100 / 6.0),  # faster than the pace said: as measured
+    (0.0, 4.0, 0.7 * 100 / 4.0),  # pace unknown: as measured
+    (math.inf, 4.0, 0.7 * 100 / 4.0),  # as fast as possible: as measured
+    (0.0, 2.0, 30.0),  # at most max_deadline
+])
+def test_a_search_deadline_assumes_the_loop_may_run_at_its_pace(mission, two, good, pace,
+                                                                  measured, deadline):
+    p = MissionPolicy(mission.vehicle, two, hand_plan(mission, good),
+                      PolicySettings(real_time_factor=pace))
+    p.step(_at_rest(p, measured))
+    assert p.deadline_for(100.0) == pytest.approx(deadline)
 
 
 def _applied_after(flight, thruster_index):

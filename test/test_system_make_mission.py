@@ -9,9 +9,9 @@ three-task mission across the node processes at 50 Hz and a real-time factor of
   start, every later one within 6 s of the previous task's end (nothing waits
   for a search); every task tracks within 1.5 cm RMS; no control step is
   missed; the verdict is complete (exit status 0); results.json says per task
-  which configuration flew (planned or refined) and, for every task a
-  refinement was asked for, the plan's and the refinement's objectives on the
-  same plants;
+  which configuration flew (planned or refined) and, for every task after the
+  first (each refined while the one before flew), the plan's and the
+  refinement's objectives on the same plants;
 * ``make mission PERTURB=seed=3`` (a truth plant unlike the model): every task
   within 3 cm, not degraded.
 
@@ -55,14 +55,9 @@ def _check(proc, run_dir, rms_limit):
         assert t['rms'] <= rms_limit, report
         assert t['source'] in ('plan', 'refined'), report
     for t in tasks[1:]:  # each was refined while the previous task flew (or kept the plan)
+        assert t['plan_score'] is not None and t['refined_score'] is not None, t
         if t['source'] == 'refined':
-            assert t['plan_score'] is not None and t['refined_score'] is not None, t
             assert t['refined_score'] < t['plan_score'], t
-        elif t['refined_score'] is None:
-            # No refinement answered (2 of 8 runs under the test suite on 2026-12-23, the
-            # machine loaded; an open defect): the plan flew, which is the design's
-            # promise, and both scores come with the answer, so neither is there.
-            print(f"{t['name']}: no refinement answered; the plan flew")
     assert loop['missed_steps'] == 0, loop
     summary = json.loads((run_dir / 'summary.json').read_text())
     lost = {k: v for k, v in summary['messages'].items() if v['recorded'] < v['published']}

@@ -117,7 +117,7 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
                            'task_count': int(task_count),
                            'initial_configuration': str(departure),
                            'results_file': str(out / 'results.json'), 'wait_for_recorder': record,
-                           'lookahead': bool(lookahead),
+                           'lookahead': bool(lookahead), 'real_time_factor': rtf,
                            'faults': list(faults) if faults else ['']},
     }
     for name, values in table.items():

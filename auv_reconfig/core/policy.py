@@ -350,6 +350,10 @@ class PolicySettings:
     lookahead_tolerance: float = 0.5  # m: a refinement flies only from where it assumed
     lookahead_margin: float = 0.7  # share of the wall time left a search may take
     max_deadline: float = 30.0  # wall s a search may take at most
+    # Sim s per wall s the loop runs at most (the simulator's pace; 0 or inf: unknown).
+    # A search's deadline assumes the loop may run this fast, not only as fast as measured:
+    # a pace measured while the loop was slow would give a deadline the task outruns.
+    real_time_factor: float = 0.0
     min_deadline: float = 0.5  # wall s: less is not worth asking
     abort_error: float = 20.0
     max_task_rms: float = 0.5
@@ -457,9 +461,20 @@ class MissionPolicy:
             return 0.0
         return max(0.0, r.t_start + r.steps * r.dt - t)
 
+    def pace(self) -> float:
+        """Sim s per wall s to plan a search's deadline with: the fastest the loop may run.
+
+        The measured real-time factor, or the simulator's pace
+        (``PolicySettings.real_time_factor``) when that is known and faster.
+        """
+        bound = self.s.real_time_factor
+        if bound > 0 and math.isfinite(bound):
+            return max(self._rtf, bound)
+        return self._rtf
+
     def deadline_for(self, sim_seconds: float) -> float:
         """Wall s a search may take when its answer is needed in ``sim_seconds``."""
-        wall = self.s.lookahead_margin * sim_seconds / max(self._rtf, 1e-3)
+        wall = self.s.lookahead_margin * sim_seconds / max(self.pace(), 1e-3)
         return min(wall, self.s.max_deadline)
 
     # -- the plan ------------------------------------------------------------------------
@@ -734,6 +749,12 @@ class MissionPolicy:
                 ev.message = (f'late: {req.task.name} already flies '
                               f'{self.record.source if self.record else "the plan"} '
                               f'({answer.message})')
+                r = self.record
+                if (answer.success and r is not None and r.index == req.task_index
+                        and r.config is req.baseline and math.isnan(r.plan_score)):
+                    # It flies what the refinement was asked to beat: both objectives
+                    # on the same plants still say how the two compare.
+                    r.plan_score, r.refined_score = answer.baseline_score, answer.refined_score
             elif better:
                 ev.config, ev.source = answer.config, 'refined'
                 self._ready[req.task_index] = (answer, req, ev)
@@ -853,7 +874,7 @@ class MissionPolicy:
         t_task = t - r.t_start
         left = task.total_duration() - t_task
         deadline = self.deadline_for(0.5 * left)
-        t0 = t_task + deadline * self._rtf
+        t0 = t_task + deadline * self.pace()
         if deadline < self.s.min_deadline or t0 >= task.total_duration() - 2.0 * task.dt:
             actions.append(Note('warn', f'{task.name}: too little of the task left to refine '
                                 'it; flying the contingency'))

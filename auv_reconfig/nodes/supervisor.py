@@ -133,6 +133,9 @@ PARAMS = [
     Param('lookahead_margin', 0.7, 'share of the wall time left of a task a refinement may '
           'take', lo=0.05, hi=1.0),
     Param('max_deadline', 30.0, 'wall s a refinement may take at most', lo=0.5, hi=3600.0),
+    Param('real_time_factor', defaults.REAL_TIME_FACTOR, 'the simulator\'s pace, sim s per '
+          'wall s at most (0 or inf: unknown): a refinement\'s deadline assumes the loop may '
+          'run this fast, not only as fast as measured', lo=0.0, allow_inf=True),
     Param('ensemble', 0, 'truth plants per candidate in the requests (0: the optimizer\'s '
           'default; 1: the nominal model only)', lo=0, hi=64),
     Param('beta', 0.0, 'weight of the worst plant in the requests (0: the optimizer\'s '
@@ -186,7 +189,7 @@ PARAMS = [
 ]
 _POLICY = {'settle_time', 'start_tolerance', 'settle_timeout', 'settle_speed', 'settle_rate',
            'transfer_accel', 'lookahead_tolerance', 'lookahead_margin', 'max_deadline',
-           'abort_error', 'max_task_rms', 'degrade_factor'}
+           'real_time_factor', 'abort_error', 'max_task_rms', 'degrade_factor'}
 
 
 def _double_array(name, values):

@@ -18,10 +18,12 @@ test-fast: setup
 
 # The three-task tidal-turbine mission across the node processes (auv_reconfig/app/mission.py),
 # 50 Hz control at a real-time factor of 5, recorded to runs/<UTC time>/, flying the plan the
-# mission ships (config/plans/tidal_turbine.yaml; make plan computes it).
+# mission ships (config/plans/tidal_turbine.yaml; make plan computes it); the loop's four
+# nodes composed in one process (--composed: about half the loop's CPU, so the search gets
+# a core), the optimizer and the recorder in their own.
 # PERTURB=seed=3 (or PERTURB=added_mass=1.2,damping=0.8,current_error=0.1:0:0) flies it on
 # a truth plant unlike the controller's and the optimizer's model.
-MISSION_ARGS ?= --mission config/missions/tidal_turbine.yaml --control-rate 50 --real-time-factor 5
+MISSION_ARGS ?= --mission config/missions/tidal_turbine.yaml --control-rate 50 --real-time-factor 5 --composed
 PERTURB ?=
 mission: setup
 	$(IN_ENV) python -m auv_reconfig.app.cli mission $(MISSION_ARGS) $(if $(PERTURB),--perturb $(PERTURB))

@@ -13,6 +13,7 @@ console_scripts = [
     'controller = auv_reconfig.nodes.controller:console',
     'allocator = auv_reconfig.nodes.allocator:console',
     'supervisor = auv_reconfig.nodes.supervisor:console',
+    'loop = auv_reconfig.nodes.loop:console',
     'optimizer = auv_reconfig.nodes.optimizer:console',
     'recorder = auv_reconfig.nodes.recorder:console',
     'replay = auv_reconfig.nodes.replay:console',

@@ -20,7 +20,10 @@ recorder); ``output_dir`` (the run's folder: bag, results, loop statistics;
 default ``runs/<UTC time>`` under the launching shell's directory, printed at
 start); ``live`` (``true``: the live view, a Foxglove WebSocket server on
 ``127.0.0.1:<live_port>``, default 8765, relaying the suite's topics: open
-Foxglove or Lichtblick on ws://localhost:8765).
+Foxglove or Lichtblick on ws://localhost:8765); ``composed`` (``true``: simulator,
+controller, allocator and supervisor in one process, the ``loop`` executable, as
+``auv-reconfig mission --composed``: the same nodes and topics for about half the
+loop's CPU).
 
 When the supervisor exits the launch shuts down, and ``ros2 launch`` exits with
 the mission's verdict: 0 complete, 3 degraded (every task flown, one above its
@@ -88,6 +91,21 @@ def supervisor_exit(event, context):
     return [EmitEvent(event=Shutdown(reason='mission complete'))]
 
 
+def _composed(share, config, output, namespace, clock, sim_time, overrides):
+    """The loop executable: its four nodes' parameter files, each keyed by node name."""
+    params = os.path.join(output, 'params')
+    os.makedirs(params, exist_ok=True)
+    files = []
+    for name in names.LOOP_MEMBERS:
+        values = {**overrides[name], 'use_sim_time': sim_time and suite.spec(name).sim_time}
+        files += [os.path.join(config, f'{name}.yaml'),
+                  str(suite.write_params(os.path.join(params, f'{name}.yaml'), name, values))]
+    return Node(package=suite.PACKAGE, executable=names.LOOP, namespace=namespace,
+                output='screen', respawn=False,
+                remappings=[names.NAMESPACED_CLOCK] if clock else [],
+                additional_env=suite.dds_environment(share, os.environ), parameters=files)
+
+
 def _nodes(context):
     share = get_package_share_directory(suite.PACKAGE)
     config = os.path.join(share, 'config')
@@ -102,6 +120,7 @@ def _nodes(context):
     record = LaunchConfiguration('record').perform(context).lower() in TRUE
     clock = LaunchConfiguration('namespaced_clock').perform(context).lower() in TRUE
     live = LaunchConfiguration('live').perform(context).lower() in TRUE
+    composed = LaunchConfiguration('composed').perform(context).lower() in TRUE
     live_port = int(LaunchConfiguration('live_port').perform(context) or suite.LIVE_PORT)
     output = LaunchConfiguration('output_dir').perform(context) or os.path.join(
         'runs', datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ'))
@@ -131,6 +150,12 @@ def _nodes(context):
     for spec in suite.SUITE:
         if (spec.name == names.RECORDER and not record) or (spec.on_request and not (
                 spec.name == names.LIVE and live)):
+            continue
+        if composed and spec.name in names.LOOP_MEMBERS:
+            if spec.name == names.LOOP_MEMBERS[0]:  # the four in one process, in their place
+                supervisor = _composed(share, config, output, namespace, clock, sim_time,
+                                       overrides)
+                actions.append(supervisor)
             continue
         node = Node(package=suite.PACKAGE, executable=spec.name, name=spec.name,
                     namespace=namespace, output='screen', respawn=spec.respawn,
@@ -178,5 +203,8 @@ def generate_launch_description():
                               description='serve the topics to Foxglove on ws://localhost'),
         DeclareLaunchArgument('live_port', default_value=str(suite.LIVE_PORT),
                               description='TCP port of the live view (bound to 127.0.0.1)'),
+        DeclareLaunchArgument('composed', default_value='false',
+                              description='the loop\'s four nodes in one process (the loop '
+                              'executable): about half the loop\'s CPU'),
         OpaqueFunction(function=_nodes),
     ])

@@ -91,7 +91,7 @@ def test_arguments(launch_file):
     args = _defaults(launch_file.generate_launch_description())
     assert set(args) == {'mission', 'plan', 'tasks', 'vehicle', 'namespace', 'use_sim_time',
                          'real_time_factor', 'control_rate_hz', 'record', 'namespaced_clock',
-                         'output_dir', 'live', 'live_port'}
+                         'output_dir', 'live', 'live_port', 'composed'}
     assert args['live'] == 'false' and args['live_port'] == str(suite.LIVE_PORT)
     assert args['namespace'] == names.DEFAULT_NAMESPACE and args['use_sim_time'] == 'true'
 
@@ -125,6 +125,24 @@ def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
     assert server.kwargs['parameters'][1]['host'] == '127.0.0.1'
     assert server.kwargs['parameters'][1]['port'] == 9001
     assert [n.kwargs['executable'] for n in live] == [s.name for s in suite.SUITE]
+
+
+def test_composed_runs_the_loop_executable_with_each_nodes_parameters(launch_file, tmp_path):
+    nodes, actions = _nodes(launch_file, tmp_path, composed='true', namespace='auv2')
+    assert [n.kwargs['executable'] for n in nodes] == [names.RECORDER, names.OPTIMIZER,
+                                                       names.LOOP]
+    loop = nodes[-1].kwargs
+    assert loop['namespace'] == 'auv2' and 'name' not in loop  # each node keeps its name
+    files = [Path(f) for f in loop['parameters']]
+    assert files[0::2] == [REPO / 'config' / f'{m}.yaml' for m in names.LOOP_MEMBERS]
+    for member, path in zip(names.LOOP_MEMBERS, files[1::2], strict=True):
+        data = yaml.safe_load(path.read_text())
+        assert list(data) == [f'/**/{member}'], data  # read by that node only
+        values = data[f'/**/{member}']['ros__parameters']
+        assert values['use_sim_time'] == suite.spec(member).sim_time
+        assert values['counts_file'].startswith(str(tmp_path / 'run'))
+    (handler,) = [a for a in actions if type(a).__name__ == 'RegisterEventHandler']
+    assert handler.args[0].kwargs['target_action'] is nodes[-1]  # its exit is the mission's
 
 
 def test_supervisor_exit_ends_the_launch_with_its_status(launch_file, tmp_path):

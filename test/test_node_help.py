@@ -22,7 +22,7 @@ from auv_reconfig.ros.help import params_help, wants_help
 
 REPO = Path(__file__).resolve().parent.parent
 LIB = REPO / 'install' / 'auv_reconfig' / 'lib' / 'auv_reconfig'
-NODES = [s.name for s in suite.SUITE] + [names.REPLAY]
+NODES = [s.name for s in suite.SUITE] + [names.REPLAY, names.LOOP]
 
 
 def test_help_is_asked_before_ros_arguments_only():
@@ -53,7 +53,12 @@ def test_every_node_answers_help_without_starting(node, ros_env):
     assert text.startswith('usage:'), text[:300]
     assert '[INFO]' not in text + out.stderr, 'a node started'
     module = importlib.import_module(f'auv_reconfig.nodes.{node}')
-    if node != names.REPLAY:
+    if node == names.LOOP:  # composed: every member's parameters, under its name
+        for member in names.LOOP_MEMBERS:
+            assert f'\n{member} (defaults in config/{member}.yaml' in text, member
+            for p in importlib.import_module(f'auv_reconfig.nodes.{member}').PARAMS:
+                assert f'  {p.name} (' in text and f') = {p.default!r}' in text, p.name
+    elif node != names.REPLAY:
         for p in module.PARAMS:
             assert f'  {p.name} (' in text and f') = {p.default!r}' in text, p.name
     else:  # replay: its own argparse help, with defaults

@@ -1,10 +1,11 @@
-"""The loop bench works: ``bench/bench_loop.py --quick`` flies its three ways and prints figures.
+"""The loop bench works: ``bench/bench_loop.py --quick`` flies its six ways and prints figures.
 
 Real processes over DDS (loopback, the run's domain). Asserted: a row per way with
-each loop node's CPU ms per control step, the recorder's column zero exactly when
-it did not run, and a BENCH line whose figures are positive. Not a timing test: no
-measured figure is compared with a target or with another measured figure (on a
-shared machine the run without the recorder can cost more than the one with it).
+each loop node's CPU ms per control step (or the composed loop process's), the
+recorder's column zero exactly when it did not run, and a BENCH line whose
+figures are positive. Not a timing test: no measured figure is compared with a
+target or with another measured figure (on a shared machine the run without the
+recorder can cost more than the one with it).
 """
 
 import re
@@ -24,20 +25,24 @@ def test_the_loop_bench_prints_cpu_per_step_of_every_way(ros_env):
     run = subprocess.run([sys.executable, 'bench/bench_loop.py', '--quick'], cwd=REPO, env=env,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
-    rows = [line.split() for line in run.stdout.splitlines() if line.startswith('rtf ')]
-    assert len(rows) == 6, run.stdout  # three ways, then their medians
+    rows = [line.split() for line in run.stdout.splitlines()
+            if line.startswith(('separate ', 'composed '))]
+    assert len(rows) == 12, run.stdout  # six ways, then their medians
     bench = dict(re.findall(r'(\w+)=([\d.]+)', run.stdout.split('BENCH', 1)[1]))
     figures = {k: float(v) for k, v in bench.items()}
-    assert set(figures) == {'loop_cpu_ms_per_step', 'loop_cpu_ms_per_step_no_record',
-                            'loop_cpu_ms_per_step_rtf5', 'loop_rtf', 'loop_rtf_at_5'}
+    keys = {'loop_cpu_ms_per_step', 'loop_cpu_ms_per_step_no_record',
+            'loop_cpu_ms_per_step_rtf5', 'loop_rtf', 'loop_rtf_at_5'}
+    assert set(figures) == keys | {f'{k}_composed' for k in keys}
     assert all(v > 0.0 for v in figures.values()), figures
-    assert figures['loop_rtf_at_5'] <= 5.5
-    for i, row in enumerate(rows):  # the way, steps, rtf, five nodes, the total, 'load', the load
-        nodes, total = [float(v) for v in row[-8:-3]], float(row[-3])
+    assert figures['loop_rtf_at_5'] <= 5.5 and figures['loop_rtf_at_5_composed'] <= 5.5
+    for row in rows:  # the way, steps, rtf, six processes, the total, 'load', the load
+        nodes, total = [float(v) for v in row[-9:-3]], float(row[-3])
         assert total == pytest.approx(sum(nodes), abs=0.02), row
-        assert all(v > 0.0 for v in nodes[:4]), row  # simulator .. supervisor
-        recorded = i % 3 != 0  # the first way of each block runs without the recorder
-        assert (nodes[4] > 0.0) == recorded, row
+        composed = row[0] == 'composed'
+        # simulator .. supervisor in their own processes, or all four in the loop process
+        assert all((v > 0.0) != composed for v in nodes[:4]), row
+        assert (nodes[5] > 0.0) == composed, row
+        assert (nodes[4] > 0.0) == (row[3] == 'rec'), row  # the recorder
 
 
 def test_the_transport_bench_prints_the_cost_of_a_message_and_the_loop_floor(ros_env):

@@ -9,7 +9,8 @@ run is within 10 % of the in-process rollout of the same configuration from
 the same initial state (and equal, to rounding, to the core.plant loop started
 with the same thrusts too: the lockstep loop loses nothing); no control step
 missed; each node's CPU per control step measured and printed; and no process
-is left.
+is left. The same with the loop's four nodes composed in one process
+(``--composed``): the same nodes, the same figures.
 """
 
 import json
@@ -32,11 +33,13 @@ pytestmark = [pytest.mark.system, pytest.mark.slow]
 REPO = Path(__file__).resolve().parent.parent
 
 
-def test_short_mission_across_processes(tmp_path, ros_env, procs):
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_short_mission_across_processes(tmp_path, ros_env, procs, composed):
     mission_path = write_short_mission(tmp_path)
     out = tmp_path / 'runs'
     t0 = time.monotonic()
-    procs.append(start(mission_path, out, ros_env, '--no-record', rtf='0'))
+    procs.append(start(mission_path, out, ros_env, '--no-record',
+                       *(['--composed'] if composed else []), rtf='0'))
     run = finish(procs[-1], out)
     wall = time.monotonic() - t0
     assert run.returncode == 0, run.stdout
@@ -72,7 +75,13 @@ def test_short_mission_across_processes(tmp_path, ros_env, procs):
     assert loop['steps'] > sum(t.steps for t in tasks)
     # Each node's CPU per control step over the loop (the bring-up's meter), in the summary.
     cpu = loop['cpu_ms_per_step']
-    loop_nodes = ('simulator', 'controller', 'allocator', 'supervisor')
+    loop_nodes = ('loop',) if composed else ('simulator', 'controller', 'allocator',
+                                             'supervisor')
+    assert sorted(f.stem for f in (run_dir / 'logs').glob('*.log')) == sorted(
+        (*loop_nodes, 'optimizer'))
+    # Every node counted what it published, in its own process or in the composed one.
+    assert sorted(f.stem for f in (run_dir / 'counts').glob('*.json')) == sorted(
+        ('simulator', 'controller', 'allocator', 'supervisor', 'optimizer'))
     assert set(cpu) == {*loop_nodes, 'optimizer', 'loop_total'}, cpu
     assert all(0.0 < cpu[n] < 100.0 for n in loop_nodes), cpu
     assert cpu['loop_total'] == pytest.approx(sum(cpu[n] for n in loop_nodes))

@@ -15,7 +15,7 @@ import bisect
 
 import psutil
 
-LOOP_NODES = ('simulator', 'controller', 'allocator', 'supervisor', 'recorder')
+LOOP_NODES = ('simulator', 'controller', 'allocator', 'supervisor', 'recorder', 'loop')
 
 
 class CpuMeter:

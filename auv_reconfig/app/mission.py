@@ -110,14 +110,28 @@ def node_command(prefix, name, overrides, run_params=None, namespace=names.DEFAU
     if namespaced_clock:
         argv[2:2] = ['-r', '{}:={}'.format(*names.NAMESPACED_CLOCK)]
     if run_params is not None:
-        import yaml
-
-        values = {k: ([x if isinstance(x, str) else float(x) for x in v]
-                      if isinstance(v, (list, tuple)) else v) for k, v in overrides.items()}
-        Path(run_params).write_text(yaml.safe_dump({f'/**/{name}': {'ros__parameters': values}}))
-        return argv + ['--params-file', str(run_params)]
+        return argv + ['--params-file', str(suite.write_params(run_params, name, overrides))]
     for key, value in overrides.items():
         argv += ['-p', f'{key}:={_fmt(value)}']
+    return argv
+
+
+def loop_command(prefix, overrides, params_dir, namespace=names.DEFAULT_NAMESPACE,
+                 namespaced_clock=False):
+    """Argv of the composed loop (``nodes/loop.py``): every member's parameter files.
+
+    ``overrides`` is the run's table ({node: {parameter: value}}); each member's
+    overrides are written to ``params_dir/<node>.yaml``, keyed by its node name, so
+    each node of the process reads its own.
+    """
+    argv = None
+    for name in names.LOOP_MEMBERS:
+        member = node_command(prefix, name, overrides.get(name, {}),
+                              Path(params_dir) / f'{name}.yaml', namespace, namespaced_clock)
+        if argv is None:
+            argv = [str(executable(prefix, names.LOOP)), *member[1:]]
+        else:
+            argv += member[member.index('--params-file'):]
     return argv
 
 
@@ -179,7 +193,8 @@ _PDEATHSIG = ['setpriv', '--pdeathsig', 'TERM', '--'] if shutil.which('setpriv')
 class Child:
     """One node process in its own process group, its output in a log file."""
 
-    def __init__(self, name, argv, env, log_path, echo=False, ready_marker=None):
+    def __init__(self, name, argv, env, log_path, echo=None, ready_marker=None):
+        """``echo``: a predicate of the output lines also written to stdout (None: none)."""
         self.name = name
         self.log_path = log_path
         self.ready = threading.Event()
@@ -200,7 +215,7 @@ class Child:
             self._log.flush()
             if self._marker and self._marker in line:
                 self.ready.set()
-            if echo:
+            if echo and echo(line):
                 sys.stdout.write(f'[{self.name}] {line}')
                 sys.stdout.flush()
 
@@ -293,6 +308,10 @@ def parse_args(argv):
     ap.add_argument('--output', default='runs', help='directory for the run folder (default '
                     'runs/)')
     ap.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    ap.add_argument('--composed', action='store_true',
+                    help='run the loop\'s four nodes (simulator, controller, allocator, '
+                    'supervisor) in one process, the loop executable: the same nodes and '
+                    'topics for about half the loop\'s CPU')
     ap.add_argument('--optimizer-wait', type=float, default=120.0,
                     help='wall s the bring-up waits for the optimizer to serve before it starts '
                     'the loop (its first start after a build loads the compiled rollout)')
@@ -413,6 +432,15 @@ def check_overrides(overrides):
 
 
 # -- the run ----------------------------------------------------------------------------
+def _echoed(name):
+    """Which of node ``name``'s output lines the bring-up echoes: the supervisor's (None)."""
+    if name == names.SUPERVISOR:
+        return lambda line: True
+    if name == names.LOOP:  # its supervisor's log lines, and anything not a log line
+        return lambda line: f'{names.SUPERVISOR}]' in line or not line.startswith('[')
+    return None
+
+
 class Suite:
     """The run's node processes: start, watch, respawn the non-essential ones, stop."""
 
@@ -431,11 +459,15 @@ class Suite:
         overrides = dict(self.overrides.get(name, {}))
         if name == RECORDER and restart:
             overrides['output'] = str(self.run_dir / f'bag-{restart + 1}')
-        argv = node_command(self.prefix, name, overrides,
-                            self.run_dir / 'params' / f'{name}.yaml', self.namespace,
-                            self.namespaced_clock)
+        if name == names.LOOP:
+            argv = loop_command(self.prefix, self.overrides, self.run_dir / 'params',
+                                self.namespace, self.namespaced_clock)
+        else:
+            argv = node_command(self.prefix, name, overrides,
+                                self.run_dir / 'params' / f'{name}.yaml', self.namespace,
+                                self.namespaced_clock)
         child = Child(name, argv, self.env, self.run_dir / 'logs' / f'{name}.log',
-                      echo=(name == names.SUPERVISOR and self.echo),
+                      echo=_echoed(name) if self.echo else None,
                       ready_marker=suite.spec(name).ready_marker)
         self.children[name] = child
         return child
@@ -520,6 +552,10 @@ def run(args):
              if not ((n.name == names.OPTIMIZER and args.no_optimizer)
                      or (n.name == RECORDER and not record)
                      or (n.on_request and not (n.name == names.LIVE and args.live)))]
+    if args.composed:  # the loop executable in place of its four members
+        first = order.index(names.LOOP_MEMBERS[0])
+        order = [n for n in order if n not in names.LOOP_MEMBERS]
+        order.insert(first, names.LOOP)
     if not record:
         overrides[names.SUPERVISOR]['wait_for_recorder'] = False
     print(f'mission {mission.name}: {len(tasks)} tasks at {1.0 / tasks[0].dt:g} Hz, '
@@ -549,7 +585,8 @@ def run(args):
             if not _wait_ready(child, wait, interrupted):
                 print(f'bring-up: {name} not ready after {args.optimizer_wait:g} s; going on '
                       'without waiting', file=sys.stderr)
-        supervisor = nodes.children[names.SUPERVISOR]
+        # The process whose exit is the mission's end (the composed loop holds the supervisor).
+        supervisor = nodes.children[names.LOOP if args.composed else names.SUPERVISOR]
         while True:
             if interrupted:
                 print(f'bring-up: {signal.Signals(interrupted[0]).name}; stopping every node')

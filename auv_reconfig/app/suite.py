@@ -45,6 +45,9 @@ SUITE = (
     NodeSpec(names.ALLOCATOR),
     NodeSpec(names.SUPERVISOR),
 )
+# The loop's four nodes in one process (``auv-reconfig mission --composed``), started in
+# their place: essential, as each of them is.
+COMPOSED = NodeSpec(names.LOOP)
 LIVE_HOST, LIVE_PORT = '127.0.0.1', 8765  # the live view: ws://localhost:8765, this machine only
 RESPAWN_DELAYS = (1.0, 2.0, 4.0, 8.0, 15.0, 30.0)  # s before the 1st, 2nd, ... restart
 
@@ -66,7 +69,7 @@ def dds_environment(share_dir, environ):
 
 def spec(name):
     """The NodeSpec called ``name``."""
-    for s in SUITE:
+    for s in (*SUITE, COMPOSED):
         if s.name == name:
             return s
     raise KeyError(name)
@@ -123,6 +126,21 @@ def overrides(mission_file, vehicle_file, control_rate_hz, real_time_factor, out
     for name, values in table.items():
         values['counts_file'] = counts[name]
     return table
+
+
+def write_params(path, name, values):
+    """Write ``values`` as a ROS parameter file for node ``name`` (in any namespace).
+
+    Keyed ``/**/<name>``, so in a process of several nodes (``nodes/loop.py``) only
+    that node reads it; tuples become lists and numbers in lists floats, as the
+    nodes' double-array parameters expect. Returns ``path``.
+    """
+    import yaml
+
+    clean = {k: ([x if isinstance(x, str) else float(x) for x in v]
+                 if isinstance(v, (list, tuple)) else v) for k, v in values.items()}
+    Path(path).write_text(yaml.safe_dump({f'/**/{name}': {'ros__parameters': clean}}))
+    return path
 
 
 class ClaimError(Exception):

@@ -22,6 +22,10 @@ RECORDER = 'recorder'
 REPLAY = 'replay'
 LIVE = 'live'  # the live view's Foxglove WebSocket server (started with --live / live:=true)
 NODES = (OPTIMIZER, SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
+# The executable that runs the lockstep loop's nodes composed in one process (each keeps
+# its node name, parameters, topics and services).
+LOOP = 'loop'
+LOOP_MEMBERS = (SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
 DEFAULT_NAMESPACE = 'auv'  # what the bring-up and the launch file use unless told
 
 # Absolute by convention.

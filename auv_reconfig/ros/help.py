@@ -78,15 +78,29 @@ def _summary(doc):
 def params_help(name, doc, params):
     """The help text of node ``name`` with module docstring ``doc`` and ``PARAMS`` rows."""
     out = [_usage(name), '', _summary(doc), '',
-           f'parameters (defaults in config/{name}.yaml, equal to these):']
-    for p in params:
-        flags = _range(p) + (', read-only after start-up' if p.read_only else '')
-        out.append(f'  {p.name} ({_type_name(p.default)}{flags}) = {p.default!r}')
-        out.append(_wrap(p.description))
+           f'parameters (defaults in config/{name}.yaml, equal to these):', *_rows(params)]
     out += _common()
     return '\n'.join(out)
 
 
+def composed_help(name, doc, members):
+    """The help text of executable ``name`` running ``members`` ((node, PARAMS) pairs)."""
+    out = [_usage(name), '', _summary(doc), '',
+           'its nodes, each with its own parameters (a --params-file section '
+           '"/**/<node>:" per node; -p would set every node\'s):']
+    for node, params in members:
+        out += ['', f'{node} (defaults in config/{node}.yaml, equal to these):', *_rows(params)]
+    out += _common()
+    return '\n'.join(out)
+
+
+def _rows(params):
+    out = []
+    for p in params:
+        flags = _range(p) + (', read-only after start-up' if p.read_only else '')
+        out.append(f'  {p.name} ({_type_name(p.default)}{flags}) = {p.default!r}')
+        out.append(_wrap(p.description))
+    return out
 
 
 def _common():

@@ -80,49 +80,69 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
         startup_errors=(ValueError,)):
     """Build the node with ``node_factory()`` and spin it; return the exit status.
 
+    ``node_factory`` may be a sequence of factories: the nodes are composed in one
+    process and spun by one executor (``nodes/loop.py``), each with its own name,
+    parameters and topics, and the process ends when the first of them ends.
     A node may end the spin itself by setting ``node.exit_code`` (not None); it
     may define ``finish(executor)`` (last messages out after its own exit),
     ``drain(executor)`` (what is still in flight after a stop signal) and ``close()``.
-    ``startup_errors`` raised while building the node are printed as one line.
+    ``startup_errors`` raised while building a node are printed as one line.
     """
+    factories = tuple(node_factory) if isinstance(node_factory, (list, tuple)) \
+        else (node_factory,)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = install_stop_handlers()
-    node = None
+    nodes = []
     executor = None
     status = 0
+
+    def ended():
+        return [n for n in nodes if getattr(n, 'exit_code', None) is not None]
+
+    def raise_errors():
+        for n in nodes:
+            _raise_callback_error(n)
+
     try:
         try:
-            node = node_factory()
-            why = undeclared_overrides(node)
-            if why:
-                raise ValueError(why)
+            for factory in factories:
+                nodes.append(factory())
+                why = undeclared_overrides(nodes[-1])
+                if why:
+                    raise ValueError(why)
         except startup_errors as exc:
             print(f'{name}: {exc}', file=sys.stderr)
             return 2
         executor = executor_factory()
-        executor.add_node(node)
-        while (not stop.is_set() and rclpy.ok()
-               and getattr(node, 'exit_code', None) is None):
+        for n in nodes:
+            executor.add_node(n)
+        while not stop.is_set() and rclpy.ok() and not ended():
             executor.spin_once(timeout_sec=0.1)
-            _raise_callback_error(node)
-        if getattr(node, 'exit_code', None) is not None:
-            status = int(node.exit_code)
-            if hasattr(node, 'finish'):
-                node.finish(executor)
-        elif stop.is_set() and rclpy.ok() and hasattr(node, 'drain'):
-            node.drain(executor)
-        _raise_callback_error(node)
+            raise_errors()
+        done = ended()
+        if done:
+            status = int(done[0].exit_code)
+            for n in done:
+                if hasattr(n, 'finish'):
+                    n.finish(executor)
+        elif stop.is_set() and rclpy.ok():
+            for n in nodes:
+                if hasattr(n, 'drain'):
+                    n.drain(executor)
+        raise_errors()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            if hasattr(node, 'close'):
-                node.close()
+        for n in nodes:
+            if hasattr(n, 'close'):
+                n.close()
+        for n in nodes:
             if executor is not None:
-                executor.remove_node(node)
-                if hasattr(executor, 'shutdown'):
-                    executor.shutdown(timeout_sec=0.5)
-            node.destroy_node()
+                executor.remove_node(n)
+        if executor is not None and hasattr(executor, 'shutdown'):
+            executor.shutdown(timeout_sec=0.5)
+        for n in nodes:
+            n.destroy_node()
         rclpy.try_shutdown()
     return status
 
@@ -137,6 +157,11 @@ def node_help(main):
     if module is None or getattr(module, 'OWN_HELP', False):
         return None
     name = Path(module.__file__).stem
+    members = getattr(module, 'MEMBERS', None)
+    if members is not None:  # a composed process: its nodes' parameters
+        return node_help_text.composed_help(name, module.__doc__, [
+            (node, sys.modules[cls.__module__].PARAMS)
+            for node, cls in zip(module.MEMBER_NAMES, members, strict=True)])
     return node_help_text.params_help(name, module.__doc__, getattr(module, 'PARAMS', ()))
 
 

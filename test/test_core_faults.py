@@ -193,3 +193,22 @@ def test_detector_needs_excitation():
     z = np.zeros(4)
     for _ in range(50):
         assert d.update(z, z, z, z, z, z) == []
+
+
+@pytest.mark.parametrize('field, value, why', [
+    ('elevation', [0.0, 0.0, 0.0], 'elevation: need 4 values (one per thruster), got 3'),
+    ('command', [0.0] * 5, 'command: need 4 values (one per thruster), got 5'),
+    ('az_target', 'north', 'az_target: need 4 numbers'),
+    ('thrust', [[0.0, 0.0], [0.0]], 'thrust: need 4 numbers'),
+])
+def test_detector_names_an_input_of_the_wrong_size(field, value, why):
+    from auv_reconfig.core.vehicle import load_vehicle
+
+    v = load_vehicle(REPO / 'config' / 'vehicles' / 'rsm.yaml')
+    d = FaultDetector(v.thrusters, 0.05)
+    args = dict.fromkeys(('command', 'thrust', 'azimuth', 'elevation', 'az_target',
+                          'el_target'), np.zeros(4))
+    args[field] = value
+    with pytest.raises(ValueError) as err:
+        d.update(**args)
+    assert str(err.value).startswith(why), err.value

@@ -319,19 +319,26 @@ class FaultDetector:
         their servo targets.
         """
         n = self.thrusters.n
-        thrust = np.ascontiguousarray(thrust, dtype=float)
-        az = np.ascontiguousarray(azimuth, dtype=float)
-        el = np.ascontiguousarray(elevation, dtype=float)
-        angles = np.array([az, el, np.asarray(az_target, dtype=float),
-                           np.asarray(el_target, dtype=float)])
-        if thrust.shape != (n,) or angles.shape != (4, n):
-            raise ValueError(f"thrust, angles and targets: need {n} values each, got "
-                             f"{thrust.shape[0] if thrust.ndim else 1} thrusts and angles "
-                             f"{angles.shape}")
+        given = {"thrust": thrust, "azimuth": azimuth, "elevation": elevation,
+                 "az_target": az_target, "el_target": el_target}
+        if command is not None:
+            given["command"] = command
+        arrays = {}
+        for name, value in given.items():
+            try:
+                a = np.ascontiguousarray(value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{name}: need {n} numbers, got {value!r} ({exc})") from None
+            if a.shape != (n,):
+                raise ValueError(f"{name}: need {n} values (one per thruster), got "
+                                 f"{a.size if a.ndim else 1} (shape {a.shape})")
+            arrays[name] = a
+        thrust, az, el = arrays["thrust"], arrays["azimuth"], arrays["elevation"]
+        angles = np.array([az, el, arrays["az_target"], arrays["el_target"]])
         found = []
         if self._prev is not None and command is not None:
             t_prev, angles_prev = self._prev
-            u = np.ascontiguousarray(command, dtype=float)
+            u = arrays["command"]
             kernels.efficiency_samples(u, thrust, t_prev, self.e, self.min_command,
                                        self._ratio, self._slot, self.estimate, self._enough)
             self._slot = (self._slot + 1) % self.window

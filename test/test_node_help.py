@@ -77,3 +77,9 @@ def test_the_command_line_answers_help(ros_env):
     out = subprocess.run([sys.executable, '-m', 'auv_reconfig.app.cli', 'mission', '--help'],
                          env=ros_env, capture_output=True, text=True, timeout=120, cwd=REPO)
     assert '--live' in out.stdout and '--visualization-rate' in out.stdout
+
+
+def test_the_composed_loop_holds_the_loop_members_in_their_order():
+    from auv_reconfig.nodes import loop
+
+    assert tuple(c.__module__.rsplit('.', 1)[-1] for c in loop.MEMBERS) == names.LOOP_MEMBERS

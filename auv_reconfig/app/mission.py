@@ -441,6 +441,11 @@ def _echoed(name):
     return None
 
 
+def _holding_supervisor(name):
+    """How the bring-up names the process holding the supervisor: itself or the loop."""
+    return 'loop process (the supervisor\'s)' if name == names.LOOP else name
+
+
 class Suite:
     """The run's node processes: start, watch, respawn the non-essential ones, stop."""
 
@@ -597,11 +602,12 @@ def run(args):
                 status = code
                 if code < 0:  # killed by a signal: the mission did not end, it failed
                     status = 1
-                    print(f'bring-up: the supervisor was killed by '
+                    print(f'bring-up: the {_holding_supervisor(supervisor.name)} was killed by '
                           f'{signal.Signals(-code).name}:\n{supervisor.tail()}',
                           file=sys.stderr)
                 elif code not in (0, 3):
-                    print(f'bring-up: supervisor exited with status {code}:\n'
+                    print(f'bring-up: {_holding_supervisor(supervisor.name)} exited with status '
+                          f'{code}:\n'
                           f'{supervisor.tail()}', file=sys.stderr)
                 break
             dead = nodes.watch(time.monotonic())

@@ -34,9 +34,9 @@ from auv_reconfig.nodes.simulator import SimulatorNode
 from auv_reconfig.nodes.supervisor import SupervisorNode
 from auv_reconfig.ros.runner import entry, run
 
-# In the order the separate executables start: the clock's owner first.
+# names.LOOP_MEMBERS, in the order the separate executables start: the clock's owner
+# first. Each node's name is its module's (``nodes/<name>.py``), as for every suite node.
 MEMBERS = (SimulatorNode, ControllerNode, AllocatorNode, SupervisorNode)
-MEMBER_NAMES = names.LOOP_MEMBERS
 
 
 def main(args=None):

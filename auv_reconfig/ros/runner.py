@@ -160,8 +160,8 @@ def node_help(main):
     members = getattr(module, 'MEMBERS', None)
     if members is not None:  # a composed process: its nodes' parameters
         return node_help_text.composed_help(name, module.__doc__, [
-            (node, sys.modules[cls.__module__].PARAMS)
-            for node, cls in zip(module.MEMBER_NAMES, members, strict=True)])
+            (cls.__module__.rsplit('.', 1)[-1], sys.modules[cls.__module__].PARAMS)
+            for cls in members])
     return node_help_text.params_help(name, module.__doc__, getattr(module, 'PARAMS', ()))
 
 

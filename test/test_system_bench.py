@@ -37,7 +37,9 @@ def test_the_loop_bench_prints_cpu_per_step_of_every_way(ros_env):
     assert figures['loop_rtf_at_5'] <= 5.5 and figures['loop_rtf_at_5_composed'] <= 5.5
     for row in rows:  # the way, steps, rtf, six processes, the total, 'load', the load
         nodes, total = [float(v) for v in row[-9:-3]], float(row[-3])
-        assert total == pytest.approx(sum(nodes), abs=0.02), row
+        # Each printed figure is rounded to 0.01: the sum of seven roundings may be off by
+        # half a unit each.
+        assert total == pytest.approx(sum(nodes), abs=0.005 * (len(nodes) + 1) + 1e-9), row
         composed = row[0] == 'composed'
         # simulator .. supervisor in their own processes, or all four in the loop process
         assert all((v > 0.0) != composed for v in nodes[:4]), row

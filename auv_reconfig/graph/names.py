@@ -106,6 +106,10 @@ PUBLISHERS = {
     OPTIMIZER: (OPTIMIZER_PROGRESS,),
 }
 LOOP_NODES = (SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
+# What the loop's nodes, composed in one process (LOOP), hand each other within it
+# (``ros.intraprocess``): every topic one of them publishes and another takes.
+INTRA_PROCESS = (CLOCK, ODOM, THRUSTER_STATE, THRUSTER_COMMAND, THRUSTER_SETPOINT,
+                 WRENCH_DESIRED, CONTROL_INTEGRAL, REFERENCE, MISSION_STATUS)
 
 
 def topic_entries():

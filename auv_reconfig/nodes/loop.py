@@ -5,10 +5,15 @@ control loop, each with its own name, parameters (``--params-file`` sections
 keyed by node name, as for the separate executables), topics and services, built
 in one process and spun by one executor (rclpy's EventsExecutor, see
 ``ros.runner.loop_executor``). The graph a user sees is the same four nodes;
-what goes is the middleware's work between processes: every control step's
-nine messages are delivered within the process instead of waking three other
-processes, so the loop costs about half the CPU (``bench/bench_loop.py``'s
-composed way) and takes one core at most, leaving the other to the search.
+what goes is the middleware's work between them: what one of them publishes
+for another (``graph.names.INTRA_PROCESS``) is handed over within the process
+as the same message object (``ros.intraprocess``, as rclcpp's intra-process
+communication does), and published on the middleware too for the recorder and
+any other process. So the loop costs under half the CPU of the separate
+processes (``bench/bench_loop.py``'s composed way) and takes one core at most,
+leaving the other to the search. An outside publisher on one of those topics
+is not heard by the composed loop (run the separate executables to drive one
+of its nodes by hand).
 
 The process ends when the supervisor ends the mission, with its exit status
 (0 complete, 3 degraded, 1 failed, 2 refused); a stop signal or an exception in
@@ -41,7 +46,7 @@ MEMBERS = (SimulatorNode, ControllerNode, AllocatorNode, SupervisorNode)
 
 def main(args=None):
     """Run the four loop nodes in one process."""
-    return run(MEMBERS, args, name=names.LOOP)
+    return run(MEMBERS, args, name=names.LOOP, intra_process=names.INTRA_PROCESS)
 
 
 console = entry(main)

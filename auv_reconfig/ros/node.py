@@ -31,23 +31,31 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from auv_reconfig.core.files import write_atomic
+from auv_reconfig.ros import intraprocess
 from auv_reconfig.ros.params import name_undeclared, overrides
 
 ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
 
 
 class _CountingPublisher:
-    """A publisher that counts what it publishes (every other attribute is the publisher's)."""
+    """A publisher that counts what it publishes (every other attribute is the publisher's).
 
-    def __init__(self, publisher, counts):
+    With ``bus`` (an ``IntraProcess`` that delivers its topic) each message also
+    goes to the process's own subscriptions of the topic, without serialisation.
+    """
+
+    def __init__(self, publisher, counts, bus=None):
         self._publisher = publisher
         self._counts = counts
         self._topic = publisher.topic_name
+        self._bus = bus
 
     def publish(self, msg):
         """Publish ``msg`` and count it."""
         self._publisher.publish(msg)
         self._counts[self._topic] += 1
+        if self._bus is not None:
+            self._bus.publish(self._topic, msg)
 
     def __getattr__(self, name):
         return getattr(self._publisher, name)
@@ -111,7 +119,29 @@ class SuiteNode(Node):
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         if not getattr(self, '_counting', False):
             return pub
-        return _CountingPublisher(pub, self.published)
+        bus = intraprocess.bus_of(self.context)
+        if bus is not None and bus.covers(self, topic) is None:
+            bus = None
+        return _CountingPublisher(pub, self.published, bus)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """A subscription; in a composed process, an intra-process one for the loop's topics.
+
+        (rclpy's time source subscribes to ``/clock`` through this method too.)
+        """
+        bus = intraprocess.bus_of(self.context)
+        local = None if bus is None else bus.covers(self, topic)
+        if local is None:
+            return super().create_subscription(msg_type, topic, callback, qos_profile,
+                                               **kwargs)
+        return bus.subscribe(self, local, callback)
+
+    def destroy_subscription(self, subscription):
+        """Destroy ``subscription`` (an intra-process one is only unsubscribed)."""
+        if isinstance(subscription, intraprocess.Local):
+            intraprocess.bus_of(self.context).unsubscribe(subscription)
+            return True
+        return super().destroy_subscription(subscription)
 
     def write_counts(self):
         """Write ``published`` to the ``counts_file`` parameter's file (when set)."""
@@ -132,6 +162,9 @@ class SuiteNode(Node):
             self.destroy_timer(timer)
         for sub in list(self.subscriptions):
             self.destroy_subscription(sub)
+        bus = intraprocess.bus_of(self.context)
+        if bus is not None:
+            bus.close(self)
         for srv in list(self.services):
             self.destroy_service(srv)
         end = time.monotonic() + ACK_WAIT

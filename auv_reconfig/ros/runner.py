@@ -30,6 +30,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from auv_reconfig.ros import intraprocess
 from auv_reconfig.ros.params import undeclared_overrides
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -77,7 +78,7 @@ def _raise_callback_error(node):
 
 
 def run(node_factory, args=None, executor_factory=loop_executor, name='node',
-        startup_errors=(ValueError,)):
+        startup_errors=(ValueError,), intra_process=()):
     """Build the node with ``node_factory()`` and spin it; return the exit status.
 
     ``node_factory`` may be a sequence of factories: the nodes are composed in one
@@ -87,11 +88,15 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
     may define ``finish(executor)`` (last messages out after its own exit),
     ``drain(executor)`` (what is still in flight after a stop signal) and ``close()``.
     ``startup_errors`` raised while building a node are printed as one line.
+    ``intra_process`` names the topics composed nodes hand each other within the
+    process (``ros.intraprocess``) instead of through the middleware alone.
     """
     factories = tuple(node_factory) if isinstance(node_factory, (list, tuple)) \
         else (node_factory,)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = install_stop_handlers()
+    bus = intraprocess.compose(rclpy.get_default_context(), intra_process) \
+        if intra_process else None
     nodes = []
     executor = None
     status = 0
@@ -114,6 +119,8 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
             print(f'{name}: {exc}', file=sys.stderr)
             return 2
         executor = executor_factory()
+        if bus is not None:
+            executor = intraprocess.Executor(executor, bus)
         for n in nodes:
             executor.add_node(n)
         while not stop.is_set() and rclpy.ok() and not ended():

@@ -44,6 +44,9 @@ from .qos import dump_profiles, load_profiles
 METADATA_VERSION = 9  # rosbag2 Jazzy
 ROS_DISTRO = 'jazzy'
 LIBRARY = 'auv_reconfig.recording'
+# libyaml's emitter when PyYAML has it (the same text, a quarter of the time: the recorder
+# rewrites metadata.yaml every second while it records).
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 # Record overhead of a Message inside a chunk: opcode + length + channel id +
 # sequence + two times; plus its message-index entry.
 _MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8 + 16
@@ -358,8 +361,8 @@ class BagWriter:
         }
 
     def _write_metadata_yaml(self):
-        text = yaml.safe_dump({'rosbag2_bagfile_information': self.bag_metadata()},
-                              default_flow_style=False, sort_keys=False)
+        text = yaml.dump({'rosbag2_bagfile_information': self.bag_metadata()},
+                         Dumper=_DUMPER, default_flow_style=False, sort_keys=False)
         tmp = self.path / 'metadata.yaml.tmp'
         try:
             tmp.write_text(text, encoding='utf-8')
@@ -379,8 +382,8 @@ class BagWriter:
             if self.fsync:
                 os.fsync(self._file.fileno())
             self._mark_good()
-            body = yaml.safe_dump(self.bag_metadata(), default_flow_style=False,
-                                  sort_keys=False).strip()
+            body = yaml.dump(self.bag_metadata(), Dumper=_DUMPER, default_flow_style=False,
+                             sort_keys=False).strip()
             self._writer.add_metadata('rosbag2', {'serialized_metadata': body,
                                                   'ROS_DISTRO': ROS_DISTRO})
             self._writer.finish()

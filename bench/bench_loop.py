@@ -16,7 +16,8 @@ Prints one row per run, the medians per way and node, and the line
 ``BENCH loop_cpu_ms_per_step=<total, recorder on, as fast as it closes>
 loop_cpu_ms_per_step_no_record=<..> loop_cpu_ms_per_step_rtf5=<..>
 loop_rtf=<achieved, real_time_factor 0> loop_rtf_at_5=<achieved at 5>`` for the
-separate processes, then the same five with ``_composed`` for the composed loop.
+composed loop (what ``make mission`` flies), then the same five with ``_separate``
+for the separate processes.
 ``--quick`` flies only the first task, once each way (a check that the bench works).
 """
 
@@ -99,7 +100,7 @@ def main(argv=None):
                            'cpu_ms_per_step': cpu,
                            'load': (stats[0]['load'][0], stats[-1]['load'][1])}))
     figures = []
-    for suffix, block in (('', WAYS[:3]), ('_composed', WAYS[3:])):
+    for suffix, block in (('', WAYS[3:]), ('_separate', WAYS[:3])):
         bare, fast, paced = (med[label] for label, *_ in block)
         figures.append(f"loop_cpu_ms_per_step{suffix}={fast['cpu']['loop_total']:.2f} "
                        f"loop_cpu_ms_per_step_no_record{suffix}={bare['cpu']['loop_total']:.2f} "

@@ -32,9 +32,9 @@ def test_the_loop_bench_prints_cpu_per_step_of_every_way(ros_env):
     figures = {k: float(v) for k, v in bench.items()}
     keys = {'loop_cpu_ms_per_step', 'loop_cpu_ms_per_step_no_record',
             'loop_cpu_ms_per_step_rtf5', 'loop_rtf', 'loop_rtf_at_5'}
-    assert set(figures) == keys | {f'{k}_composed' for k in keys}
+    assert set(figures) == keys | {f'{k}_separate' for k in keys}
     assert all(v > 0.0 for v in figures.values()), figures
-    assert figures['loop_rtf_at_5'] <= 5.5 and figures['loop_rtf_at_5_composed'] <= 5.5
+    assert figures['loop_rtf_at_5'] <= 5.5 and figures['loop_rtf_at_5_separate'] <= 5.5
     for row in rows:  # the way, steps, rtf, six processes, the total, 'load', the load
         nodes, total = [float(v) for v in row[-9:-3]], float(row[-3])
         # Each printed figure is rounded to 0.01: the sum of seven roundings may be off by

@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -169,3 +170,55 @@ def test_node_commands_use_the_installed_params_files():
                         '/prefix/share/auv_reconfig/config/controller.yaml']
     assert argv[6:] == ['-p', 'kp:=[1.0, 2.5]', '-p', 'blend_time:=1.0', '-p',
                         'vehicle_file:=v.yaml']
+
+
+class _Watched:
+    """What ``SupervisorNode._watch_request`` reads of its node, with the graph scripted."""
+
+    def __init__(self, sent, servers):
+        self.graph = set(servers)
+        self._request = {'req': types.SimpleNamespace(deadline=20.0, task=types.SimpleNamespace(
+            name='survey')), 'future': None, 'sent': sent, 'seen': sent,
+            'servers': set(servers)}
+        self.client = types.SimpleNamespace(service_is_ready=lambda: bool(self.graph))
+        self.policy = types.SimpleNamespace(resend=lambda now: [('resend', now)],
+                                            failed=lambda req, why, now: [('failed', why)])
+        self.p = {'optimizer_grace': 10.0}
+        self.done = []
+        self.warned = []
+        self.get_logger = lambda: types.SimpleNamespace(warn=self.warned.append)
+
+    def _servers(self):
+        return set(self.graph)
+
+    def _do(self, actions):
+        self.done += actions
+
+
+@pytest.mark.parametrize('gone_first', [False, True], ids=['replaced', 'gone and back'])
+def test_a_lost_request_goes_to_the_new_optimizer_once_it_has_settled(gone_first):
+    from auv_reconfig.nodes.supervisor import RESEND_SETTLE
+
+    watch = SupervisorNode._watch_request
+    node = _Watched(sent=100.0, servers={b'old'})
+    watch(node, 100.5)
+    assert node.done == [] and node._request is not None
+    if gone_first:  # the old process's lease ended before the new one came
+        node.graph = set()
+        watch(node, 103.0)
+        assert node.warned and node.done == []
+        node.graph = {b'new'}
+    else:  # the killed process lingers in the graph beside the new one
+        node.graph = {b'old', b'new'}
+    watch(node, 104.0)  # first seen: not yet (its service may not be discovered yet)
+    watch(node, 104.0 + RESEND_SETTLE - 0.01)
+    assert node.done == [] and node._request is not None
+    saw = node.graph
+    node.graph = set()  # gone again before it settled: the wait starts again
+    watch(node, 104.6)
+    node.graph = saw
+    watch(node, 105.0)
+    watch(node, 105.0 + RESEND_SETTLE - 0.01)
+    assert node.done == []
+    watch(node, 105.0 + RESEND_SETTLE)
+    assert node.done == [('resend', 105.0 + RESEND_SETTLE)] and node._request is None

@@ -136,9 +136,14 @@ def test_two_missions_started_at_once_on_the_same_names_one_is_refused(tmp_path,
     assert not list((tmp_path / name).glob('*/logs')), name
 
 
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
 def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_env, procs,
-                                                                  busy):
-    """Killed while it refines the next task, both cores busy: asked again when it is back."""
+                                                                  busy, composed):
+    """Killed while it refines the next task, both cores busy: asked again when it is back.
+
+    Both ways: the supervisor in its own process, and in the composed loop
+    (``--composed``, what ``make mission`` runs), where its log is the loop's.
+    """
     # A 41 s transit at a real-time factor of 1 gives the look-ahead a 28.7 s deadline: room
     # for the restart (1 s back-off, then the new process loads its kernels at full priority
     # beside the loop and two spinners: 3-6 s here) and the search sent again with what is
@@ -146,9 +151,11 @@ def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_e
     farther = {**LONGER, 'start: [0.0, 0.0, 3.0]': 'start: [-9.0, 0.0, 3.0]'}
     mission = write_short_mission(tmp_path, **farther)
     out = tmp_path / 'runs'
-    proc = start(mission, out, ros_env, '--no-record', rtf='1')
+    proc = start(mission, out, ros_env, '--no-record', *(['--composed'] if composed else []),
+                 rtf='1')
     procs.append(proc)
-    log = _wait_for((out, '*/logs/supervisor.log'), 'survey: asking for a refinement', proc)
+    sup_log = 'loop' if composed else 'supervisor'
+    log = _wait_for((out, f'*/logs/{sup_log}.log'), 'survey: asking for a refinement', proc)
     run_dir = log.parent.parent
     (pid,) = [p for p in leftovers(run_dir)
               if '/optimizer' in Path(f'/proc/{p}/cmdline').read_text()]
@@ -161,7 +168,7 @@ def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_e
     assert ('optimizer', 'died') in events and ('optimizer', 'restarted') in events
     results = run.json('results.json')
     assert all(t['completed'] for t in results['tasks'])
-    sup = run.log('supervisor')
+    sup = run.log(sup_log)
     assert 'Segmentation fault' not in sup and 'Traceback' not in sup
     # The request the dead optimizer took with it was sent again to the new one, with the
     # deadline that was left, and answered within it.

@@ -161,13 +161,15 @@ class OptimizerNode(SuiteNode):
         self._cancel = threading.Event()
         self._warm_up()
         renice_threads(self.nice, keep=middleware)
-        self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
-                                         STATUS_QOS)
         self.group = ReentrantCallbackGroup()
         srv = self.create_service(Reconfigure, names.private_topic(names.RECONFIGURE),
                                   self._on_request, callback_group=self.group)
         self.create_service(Trigger, names.private_topic(names.CANCEL), self._on_cancel,
                             callback_group=self.group)
+        # Last: a supervisor takes a new progress publisher for a new optimizer process and
+        # sends it what the old one took with it, so the services must be there before it.
+        self.pub = self.create_publisher(OptimizerProgress, names.private_topic(names.PROGRESS),
+                                         STATUS_QOS)
         self.get_logger().info(
             f'serving {self.resolve_service_name(srv.srv_name)} for {self.vehicle.name} '
             f'({self._threads()} threads, '

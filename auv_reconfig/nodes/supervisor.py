@@ -101,6 +101,10 @@ from auv_reconfig_interfaces.srv import InjectFault, Reconfigure
 CLASH_CHECK_AFTER = 1.0  # wall s of discovery before looking for another supervisor
 STRUCTURE_EVERY = 4  # the mission's structure goes out with every 4th marker array
 GONE_AFTER = 2.0  # wall s without the optimizer's service before its request is lost
+# wall s a new optimizer process must have been in the graph before a lost request goes to
+# it: its progress publisher can be discovered before its service's request reader (seen
+# under load: a request sent 0.2 s before the new server existed was lost).
+RESEND_SETTLE = 0.5
 
 
 def _node_name(value):
@@ -667,23 +671,25 @@ class SupervisorNode(SuiteNode):
         req = inflight['req']
         servers = self._servers() if self.client.service_is_ready() else set()
         known = inflight['servers']  # the processes there when it was sent
-        if known and servers - known:
-            # A new optimizer process (the old one, killed, may linger in the graph until
-            # its lease ends): the old one took the request with it.
-            self._request = None
-            self._do(self.policy.resend(now))
-            return
-        if servers:
+        # A new optimizer process (the old one, killed, may linger in the graph until its
+        # lease ends), or one back after the old one went away: the old one took the
+        # request with it; it is sent again once the new one has settled in the graph.
+        back = bool(servers) and (bool(known and servers - known) or inflight.get('gone'))
+        if back:
+            since = inflight.setdefault('back_since', now)
+            if now - since >= RESEND_SETTLE:
+                self._request = None
+                self._do(self.policy.resend(now))
+                return
+        else:
+            inflight.pop('back_since', None)
+        if servers and not back:
             inflight['seen'] = now
             inflight['servers'] = known or servers
-        elif now - inflight['seen'] > GONE_AFTER and not inflight.get('gone'):
+        elif not servers and now - inflight['seen'] > GONE_AFTER and not inflight.get('gone'):
             inflight['gone'] = True
             self.get_logger().warn(f'{req.task.name}: the optimizer went away while refining; '
                                    'asking again as soon as it is back')
-        if inflight.get('gone') and servers:
-            self._request = None
-            self._do(self.policy.resend(now))
-            return
         if now - inflight['sent'] > req.deadline + self.p['optimizer_grace']:
             self._request = None
             self._do(self.policy.failed(req, f'no answer {self.p["optimizer_grace"]:g} s after '

@@ -6,6 +6,10 @@
 * Counting: every publisher counts what it sent, per topic (``published``);
   with the ``counts_file`` parameter set the counts are written there as JSON
   when the node closes, so a test (or a user) can compare them with a bag.
+* Composed: in a process that composes several nodes (``nodes/loop.py``), a
+  subscription to a topic the process hands over itself (``ros.intraprocess``)
+  is an intra-process one, and each message published on it goes to those
+  subscriptions as well as to the middleware.
 * Closing: ``close()`` cancels timers and destroys subscriptions and services
   before the context goes down, so no callback runs on a dying context, then
   waits (0.5 s at most in all) until every subscriber acknowledged what this node

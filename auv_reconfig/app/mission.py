@@ -311,7 +311,7 @@ def parse_args(argv):
     ap.add_argument('--composed', action='store_true',
                     help='run the loop\'s four nodes (simulator, controller, allocator, '
                     'supervisor) in one process, the loop executable: the same nodes and '
-                    'topics for about half the loop\'s CPU')
+                    'topics, handed over within the process, for under half the loop\'s CPU')
     ap.add_argument('--optimizer-wait', type=float, default=120.0,
                     help='wall s the bring-up waits for the optimizer to serve before it starts '
                     'the loop (its first start after a build loads the compiled rollout)')

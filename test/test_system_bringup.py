@@ -5,6 +5,7 @@ path appears on every child's command line: ``pgrep -f <folder>`` finding
 nothing afterwards means no orphan was left.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -74,3 +75,8 @@ def test_a_signal_stops_everything(tmp_path, ros_env, started, sig):
     assert proc.returncode == 128 + sig, out
     assert 'stopping every node' in out
     assert _pids(str(run_dir)) == []
+    # No results from an interrupted supervisor, but the run's summary is kept: the loop's
+    # figures and what happened to each node, with no tasks and no verdict.
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['verdict'] is None and summary['tasks'] == [], summary
+    assert summary['loop']['steps'] > 0 and 'node_events' in summary

@@ -735,6 +735,10 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
               cpu=None):
     """Per-task figures of the run with the in-process comparisons; writes summary.json.
 
+    Without the supervisor's results (an interrupted run) summary.json still holds
+    the loop statistics, the node events and the message counts, with no tasks and
+    no verdict, and None is returned.
+
     The comparison flies each task's configuration in-process from the state, the
     integral and the thrust the task started with, with the controller's current
     estimate the task flew with and the run's truth plant (``perturbation``).
@@ -749,9 +753,9 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
 
     try:
         results = json.loads((run_dir / 'results.json').read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError):  # interrupted, or the supervisor died: the rest is kept
         print('bring-up: the supervisor wrote no results', file=sys.stderr)
-        return None
+        results = None
     try:
         loop = json.loads((run_dir / 'loop_stats.json').read_text())
     except (OSError, ValueError):
@@ -763,7 +767,7 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
     vehicle = mission.vehicle
     base = vehicle.baseline_configuration
     rows = []
-    for rec, task in zip(results['tasks'], tasks, strict=False):
+    for rec, task in zip((results or {}).get('tasks', []), tasks, strict=False):
         row = dict(rec)
         if rec.get('x0') and rec.get('config') and not rec.get('faults'):
             cfg = config_from_dict(rec['config'])
@@ -778,6 +782,8 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
         row['fixed_energy'] = float(fixed.energy[0])
         rows.append(row)
     counts = message_counts(run_dir, bags) if bags else {}
+    written = results is not None
+    results = results or {'message': 'the supervisor wrote no results'}
     summary = {'mission': mission.name, 'control_rate_hz': results.get('control_rate_hz'),
                'exit_code': results.get('exit_code'), 'message': results.get('message'),
                'verdict': results.get('verdict'), 'reasons': results.get('reasons', []),
@@ -788,8 +794,8 @@ def summarise(mission, tasks, run_dir, wall, events=(), bags=(), perturbation=No
                'reconfigurations': results.get('reconfigurations', []),
                'faults': results.get('faults', []), 'node_events': list(events),
                'messages': counts}
-    (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2))
-    return summary
+    write_atomic(run_dir / 'summary.json', json.dumps(summary, indent=2))
+    return summary if written else None
 
 
 def _f(v, fmt):

@@ -674,7 +674,7 @@ class SupervisorNode(SuiteNode):
         # A new optimizer process (the old one, killed, may linger in the graph until its
         # lease ends), or one back after the old one went away: the old one took the
         # request with it; it is sent again once the new one has settled in the graph.
-        back = bool(servers) and (bool(known and servers - known) or inflight.get('gone'))
+        back = bool(servers) and bool((known and servers - known) or inflight.get('gone'))
         if back:
             since = inflight.setdefault('back_since', now)
             if now - since >= RESEND_SETTLE:

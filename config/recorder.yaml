@@ -10,6 +10,7 @@
     record_all: false             # also record every other topic that appears
     discovery_period: 0.2         # s between graph polls
     queue_depth: 1000             # messages of subscription history per topic
+    take_period: 0.01             # s: after a message, take what came meanwhile in one go
     chunk_size: 262144            # bytes (uncompressed) per MCAP chunk: the most a kill -9 loses
     flush_interval: 1.0           # s: a chunk is closed at least this often
     fsync: true                   # sync the file after every chunk

@@ -10,11 +10,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 from auv_reconfig.graph import names
-from auv_reconfig.nodes.recorder import SUITE_TOPICS, parse_topic_entry, resolve_vehicle
+from auv_reconfig.nodes.recorder import SUITE_TOPICS, Recorder, parse_topic_entry, resolve_vehicle
 from auv_reconfig.recording import BagReader, validate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,6 +48,39 @@ def stop(proc, sig):
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=30)
     return proc.returncode, out, err
+
+
+class _Queue:
+    """An executor whose ready callbacks are a list: messages (True) and timers (False)."""
+
+    def __init__(self, node, ready):
+        self.node, self.ready, self.timeouts = node, list(ready), []
+
+    def spin_once(self, timeout_sec=None):
+        self.timeouts.append(timeout_sec)
+        if self.ready and self.ready.pop(0):
+            self.node.taken += 1
+
+
+def test_a_batch_takes_what_came_during_the_take_period_back_to_back():
+    """One wait for a message, the take period's sleep, then callbacks until one takes none."""
+    node = SimpleNamespace(taken=0, _take_period=0.02)
+    queue = _Queue(node, [True] * 5 + [False, True])
+    start = time.monotonic()
+    Recorder.spin(node, queue, 0.1)
+    assert time.monotonic() - start >= 0.02
+    # a timer's turn (False) ends the batch; the message behind it waits for the next one
+    assert node.taken == 5 and queue.timeouts == [0.1] + [0.0] * 5 and queue.ready == [True]
+    Recorder.spin(node, queue, 0.1)
+    assert node.taken == 6
+    idle = _Queue(node, [])  # nothing came: no sleep, no batch
+    start = time.monotonic()
+    Recorder.spin(node, idle, 0.1)
+    assert idle.timeouts == [0.1] and time.monotonic() - start < 0.02
+    node._take_period = 0.0  # each message as it comes
+    each = _Queue(node, [True, True])
+    Recorder.spin(node, each, 0.1)
+    assert each.timeouts == [0.1] and each.ready == [True]
 
 
 def test_topic_entries():

@@ -22,6 +22,13 @@ the bag ends at its last complete chunk (``BagWriter``), the recorder says so in
 one error line and stops with exit status 1; a bag it cannot even start (a full
 disk at start-up) is one line and status 2. Log times are the wall-clock receive
 times (ns since the UNIX epoch), so replay reproduces the recorded timing.
+
+Messages are taken in batches: after one arrives, the recorder waits
+``take_period`` s and then takes everything that came meanwhile back to back (the
+middleware holds it, up to ``queue_depth`` per topic), instead of waking for each
+of the loop's nine messages per control step: a third less CPU at a real-time
+factor of 5 (``bench/bench_loop.py``). A message's receive time is then the time
+it was taken, at most ``take_period`` after it arrived (0: each as it comes).
 """
 
 import time
@@ -106,6 +113,9 @@ def _topic_entries(entries):
     return None
 
 
+# The most callbacks one batch runs (spin): a batch ends before the stop flag waits long.
+BATCH_LIMIT = 10_000
+
 PARAMS = [
     Param('output', '', "bag directory to create; '' = runs/<UTC timestamp>/bag",
           read_only=True),
@@ -116,6 +126,8 @@ PARAMS = [
           read_only=True),
     Param('queue_depth', 1000, 'subscription history depth, messages', lo=1, hi=1_000_000,
           read_only=True),
+    Param('take_period', 0.01, 'after a message, wait this long and take what came '
+          'meanwhile in one go, s (0: each as it comes)', lo=0.0, hi=0.1, read_only=True),
     Param('chunk_size', 256 * 1024, 'uncompressed bytes per MCAP chunk: the most a kill -9 '
           'loses', lo=1024, hi=1 << 30, read_only=True),
     Param('flush_interval', 1.0, 'close a chunk at least this often, s', lo=0.01, hi=3600.0,
@@ -135,6 +147,7 @@ class Recorder(SuiteNode):
         super().__init__(names.RECORDER, sim_time=False, **kwargs)
         p = declare(self, PARAMS, on_change=self._on_change)  # before a bag directory is made
         self._depth = int(p['queue_depth'])
+        self._take_period = float(p['take_period'])
         self._record_all = bool(p['record_all'])
         self._wanted = {}
         for item in p['topics'] or []:
@@ -278,6 +291,24 @@ class Recorder(SuiteNode):
             self.bag.write(name, data, now)
         except BagWriteError as exc:
             self._stop_on(exc)
+
+    def spin(self, executor, timeout_sec):
+        """One turn of the spin loop: wait for a message, then take a batch.
+
+        After the first message, ``take_period`` s of sleep let the middleware
+        queue what follows; then callbacks run back to back until one takes no
+        message (a timer's turn ends the batch early; the rest waits for the next).
+        """
+        before = self.taken
+        executor.spin_once(timeout_sec=timeout_sec)
+        if self._take_period <= 0.0 or self.taken == before:
+            return
+        time.sleep(self._take_period)
+        for _ in range(BATCH_LIMIT):
+            before = self.taken
+            executor.spin_once(timeout_sec=0.0)
+            if self.taken == before:
+                return
 
     def _poll(self):
         if self.bag.failure is not None:

@@ -86,7 +86,9 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
     parameters and topics, and the process ends when the first of them ends.
     A node may end the spin itself by setting ``node.exit_code`` (not None); it
     may define ``finish(executor)`` (last messages out after its own exit),
-    ``drain(executor)`` (what is still in flight after a stop signal) and ``close()``.
+    ``drain(executor)`` (what is still in flight after a stop signal) and ``close()``;
+    a process of one node that defines ``spin(executor, timeout_sec)`` has it run each
+    turn of the spin loop in place of ``executor.spin_once`` (the recorder's batches).
     ``startup_errors`` raised while building a node are printed as one line.
     ``intra_process`` names the topics composed nodes hand each other within the
     process (``ros.intraprocess``) instead of through the middleware alone.
@@ -123,8 +125,12 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
             executor = intraprocess.Executor(executor, bus)
         for n in nodes:
             executor.add_node(n)
+        spin = getattr(nodes[0], 'spin', None) if len(nodes) == 1 else None
         while not stop.is_set() and rclpy.ok() and not ended():
-            executor.spin_once(timeout_sec=0.1)
+            if spin is not None:
+                spin(executor, 0.1)
+            else:
+                executor.spin_once(timeout_sec=0.1)
             raise_errors()
         done = ended()
         if done:

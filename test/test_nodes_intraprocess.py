@@ -1,6 +1,8 @@
 """Intra-process delivery of the composed loop (``ros.intraprocess``).
 
-Fast tier: the queue alone (publish order, one batch per delivery, unsubscribing).
+Fast tier: the queue alone (publish order, one batch per delivery, unsubscribing),
+and the executor wrapper's polls (waiting when nothing is queued, polled at most
+every poll period while batches follow each other).
 In-process nodes: two suite nodes composed in one context hand a message over as
 the same object, with no middleware subscription, while a node of another context
 still receives it through the middleware; a node on sim time takes ``/clock`` that
@@ -62,6 +64,48 @@ def test_an_unsubscribed_or_closed_node_gets_nothing_more():
     bus.publish('/auv/odom', 2)
     bus.deliver()
     assert got == [('b', 1)] and not bus.pending
+
+
+class _Executor:
+    """The timeouts ``spin_once`` is called with."""
+
+    def __init__(self):
+        self.calls = []
+
+    def spin_once(self, timeout_sec=None):
+        self.calls.append(timeout_sec)
+
+
+def test_the_executor_waits_when_nothing_is_queued_and_is_polled_at_most_every_period():
+    from auv_reconfig.ros.intraprocess import Executor
+
+    bus = IntraProcess(['odom'])
+    node = _Node()
+    got = []
+
+    def ring(msg):  # every message queues the next one, as the loop's ring does
+        got.append(msg)
+        if msg < 50:
+            bus.publish('/auv/odom', msg + 1)
+
+    bus.subscribe(node, '/auv/odom', ring)
+    inner = _Executor()
+    executor = Executor(inner, bus, poll_period=0.05)
+    executor.spin_once(timeout_sec=0.1)  # nothing queued: one wait
+    assert inner.calls == [0.1] and got == []
+    bus.publish('/auv/odom', 0)
+    start = time.monotonic()
+    while len(got) < 51:
+        executor.spin_once(timeout_sec=0.1)
+    elapsed = time.monotonic() - start
+    assert got == list(range(51))
+    # 51 batches, each with a message queued, so no wait; polled once per period.
+    assert all(t == 0.0 for t in inner.calls[1:])
+    assert len(inner.calls) - 1 <= 1 + elapsed / 0.05
+    time.sleep(0.06)
+    bus.publish('/auv/odom', 50)
+    executor.spin_once(timeout_sec=0.1)  # a period since the last poll: polled again
+    assert inner.calls[-1] == 0.0 and len(got) == 52
 
 
 @pytest.mark.ros

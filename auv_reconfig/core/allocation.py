@@ -56,7 +56,7 @@ class Allocator:
                  elevation: ArrayLike, efficiency: ArrayLike | None = None):
         self.thrusters = thrusters
         self.weights = np.ascontiguousarray(weights, dtype=float)
-        if self.weights.shape != (6,) or not np.all(np.isfinite(self.weights)):
+        if self.weights.shape != (6,) or not np.isfinite(self.weights).all():
             raise ValueError(f"weights: need 6 finite DOF weights, got "
                              f"{np.ravel(self.weights).tolist()}")
         self.u_min = np.ascontiguousarray(thrusters.u_min)
@@ -104,7 +104,7 @@ class Allocator:
     def solve(self, tau_d: ArrayLike) -> AllocationResult:
         """Allocate the desired wrench ``tau_d`` (6,)."""
         tau_d = np.ascontiguousarray(tau_d, dtype=float)
-        if tau_d.shape != (6,) or not np.all(np.isfinite(tau_d)):
+        if tau_d.shape != (6,) or not np.isfinite(tau_d).all():
             raise ValueError(f"tau_d: must be 6 finite numbers, got {tau_d.tolist()}")
         u, g, state, idx, rhs, L, y = self._scratch  # noqa: N806
         sat = kernels.allocate(tau_d, self.B, self.Pm, self.H, self.weights, self.u_min,

@@ -105,7 +105,7 @@ class ThrusterHealth:
         el = np.asarray(elevation, dtype=float).reshape(-1)
         if stuck.size != n or az.size != n or el.size != n:
             raise ValueError(f"health: efficiency, stuck and angles need {n} entries each")
-        if not np.all(np.isfinite(eff)) or np.any(eff < 0) or np.any(eff > 1):
+        if not np.isfinite(eff).all() or np.any(eff < 0) or np.any(eff > 1):
             raise ValueError(f"health.efficiency: must be in [0, 1], got {eff.tolist()}")
         if np.any(stuck & ~(np.isfinite(az) & np.isfinite(el))):
             raise ValueError("health: a stuck thruster needs finite angles")

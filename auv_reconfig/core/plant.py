@@ -151,7 +151,7 @@ class Plant:
         az = np.array(azimuth, dtype=float).reshape(-1)
         el = np.array(elevation, dtype=float).reshape(-1)
         for key, value in ((f"{what} azimuth", az), (f"{what} elevation", el)):
-            if value.shape != (self.n,) or not np.all(np.isfinite(value)):
+            if value.shape != (self.n,) or not np.isfinite(value).all():
                 raise ValueError(f"{key}: needs {self.n} finite angles (rad), got "
                                  f"{value.tolist()}")
         return self.thrusters.clip_angles(az, el)
@@ -167,7 +167,7 @@ class Plant:
         nu = np.zeros(6) if nu is None else np.array(nu, dtype=float).reshape(-1)
         thrust = np.zeros(self.n) if thrust is None else np.array(thrust, dtype=float)
         for key, value, size in (("eta", eta, 6), ("nu", nu, 6), ("thrust", thrust, self.n)):
-            if value.shape != (size,) or not np.all(np.isfinite(value)):
+            if value.shape != (size,) or not np.isfinite(value).all():
                 raise ValueError(f"{key}: needs {size} finite numbers, got {value.tolist()}")
         az, el = self._angles(self.azimuth if azimuth is None else azimuth,
                               self.elevation if elevation is None else elevation, "initial")
@@ -192,7 +192,7 @@ class Plant:
     def set_current(self, v_c: ArrayLike) -> None:
         """Planned ocean current, NED, m/s (3,); the truth adds the perturbation's error."""
         v = np.array(v_c, dtype=float).reshape(-1)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
+        if v.shape != (3,) or not np.isfinite(v).all():
             raise ValueError(f"current: needs 3 finite numbers (m/s), got {v.tolist()}")
         self.v_c_planned = v
         self.v_c = np.ascontiguousarray(v + self.perturbation.current_error)
@@ -246,7 +246,7 @@ class Plant:
         The commands are clipped into the thrust bounds (what an ESC does).
         """
         u = np.asarray(u_cmd, dtype=float)
-        if u.shape != (self.n,) or not np.all(np.isfinite(u)):
+        if u.shape != (self.n,) or not np.isfinite(u).all():
             raise ValueError(f"thrust command: needs {self.n} finite thrusts (N), got "
                              f"{np.ravel(u).tolist()}")
         np.clip(u, self.thrusters.u_min, self.thrusters.u_max, out=self._u)
@@ -271,7 +271,7 @@ class Plant:
     def diverged(self) -> bool:
         """True when the state left the range the model is meant for (or is not finite)."""
         x = self.x
-        return bool(not np.all(np.isfinite(x))
+        return bool(not np.isfinite(x).all()
                     or np.any(np.abs(x[6:12]) > kernels.DIVERGENCE_SPEED))
 
 

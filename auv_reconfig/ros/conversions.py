@@ -22,6 +22,7 @@ Every ``*_from_msg`` validates and raises ``ValueError`` naming the field.
 """
 
 import math
+from array import array
 from functools import lru_cache
 
 import numpy as np
@@ -111,7 +112,7 @@ def state_from_odometry(msg):
     eta = np.array([p.position.x, p.position.y, p.position.z,
                     *euler_from_quaternion(o.x, o.y, o.z, o.w)])
     nu = np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z])
-    if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+    if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
         raise ValueError('odometry: pose and twist must be finite')
     return eta, nu
 
@@ -130,13 +131,17 @@ def thruster_state_msg(stamp_ns, names, azimuth, elevation, azimuth_rate, elevat
     msg = JointState()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = BODY_FRAME
-    n = len(names)
+    zero = np.zeros(len(names))
     msg.name = thruster_joint_names(names)
-    msg.position = [float(v) for v in azimuth] + [float(v) for v in elevation] + [0.0] * n
-    msg.velocity = ([float(v) for v in azimuth_rate] + [float(v) for v in elevation_rate]
-                    + [float(v) for v in speed])
-    msg.effort = [0.0] * (2 * n) + [float(v) for v in thrust]
+    msg.position = _doubles(azimuth, elevation, zero)
+    msg.velocity = _doubles(azimuth_rate, elevation_rate, speed)
+    msg.effort = _doubles(zero, zero, thrust)
     return msg
+
+
+def _doubles(*parts):
+    """The ``array('d')`` a message's float64 sequence takes as is (no per-element check)."""
+    return array('d', np.concatenate(parts, dtype=float).tobytes())
 
 
 @lru_cache(maxsize=64)
@@ -159,7 +164,7 @@ def _joint_values(msg, names, suffix, attr, field):
         raise ValueError(f'{field}: {attr} has {len(values)} entries for {len(msg.name)} '
                          'joints')
     out = np.asarray(values, dtype=float)[idx]
-    if not np.all(np.isfinite(out)):
+    if not np.isfinite(out).all():
         raise ValueError(f'{field}: {attr} of {suffix} joints must be finite, got '
                          f'{out.tolist()}')
     return out
@@ -188,7 +193,7 @@ def thrust_command_msg(stamp_ns, names, thrust):
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = BODY_FRAME
     msg.name = [f'{n}_propeller' for n in names]
-    msg.effort = [float(v) for v in thrust]
+    msg.effort = _doubles(thrust)
     return msg
 
 
@@ -221,7 +226,7 @@ def wrench_from_msg(msg):
                          f'{msg.header.frame_id!r}')
     f, t = msg.wrench.force, msg.wrench.torque
     tau = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
-    if not np.all(np.isfinite(tau)):
+    if not np.isfinite(tau).all():
         raise ValueError(f'wrench: must be finite, got {tau.tolist()}')
     return tau
 
@@ -308,7 +313,7 @@ def reference_from_msg(msg):
     if len(names) == 2:
         b = point.transforms[1].translation
         r_p = np.array([b.x, b.y, b.z])
-        if not np.all(np.isfinite(r_p)) or np.any(np.abs(r_p) > TRACKING_POINT_LIMIT):
+        if not np.isfinite(r_p).all() or np.any(np.abs(r_p) > TRACKING_POINT_LIMIT):
             raise ValueError(f'reference: {BODY_POINT_JOINT} must be finite and within '
                              f'{TRACKING_POINT_LIMIT:g} m, got {r_p.tolist()}')
     tf = point.transforms[0]
@@ -318,7 +323,7 @@ def reference_from_msg(msg):
     vel = _twist_array(point.velocities)
     acc = _twist_array(point.accelerations)
     for key, value in (('pose', pose), ('velocity', vel), ('acceleration', acc)):
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(value).all():
             raise ValueError(f'reference: {key} must be finite, got {value.tolist()}')
     return pose, vel, acc, r_p
 
@@ -406,7 +411,7 @@ def task_from_msg(msg, field='task'):
                 'yaw', 'start', 'goal', 'center', 'current', 'start_time'):
         value = getattr(msg, key)
         value = _point(value) if hasattr(value, 'x') else float(value)
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(value).all():
             raise ValueError(f'{field}.{key}: must be finite, got {value}')
     data = {'name': name, 'kind': str(msg.kind), 'dt': float(msg.dt),
             'duration': float(msg.duration), 'current': list(_point(msg.current))}

@@ -17,8 +17,15 @@ A message is delivered to every callback subscribed when it was published; a
 callback must not change the message (all the suite's callbacks only read).
 """
 
+import math
+import time
 import weakref
 from collections import deque
+
+# s: while messages are queued, the executor itself is polled at most this often. A poll
+# costs tens of microseconds even with nothing ready, and the loop queues a batch several
+# times per control step; its timers, services and other topics wait 2 ms at most.
+POLL_PERIOD = 0.002
 
 _BUSES = weakref.WeakKeyDictionary()  # rclpy context -> its process's IntraProcess
 
@@ -99,16 +106,26 @@ class Executor:
     """An executor whose ``spin_once`` also delivers the process's intra-process messages.
 
     Every other attribute is the wrapped executor's. With a message queued, the
-    executor is only polled (no wait) before the queue's batch is delivered.
+    executor is only polled (no wait), and at most every ``poll_period`` s, before
+    the queue's batch is delivered.
     """
 
-    def __init__(self, executor, bus):
+    def __init__(self, executor, bus, poll_period=POLL_PERIOD):
         self._executor = executor
         self._bus = bus
+        self._poll_period = poll_period
+        self._polled = -math.inf  # monotonic time of the last poll or wait
 
     def spin_once(self, timeout_sec=None):
         """Run one ready executor callback (waiting ``timeout_sec`` at most), then a batch."""
-        self._executor.spin_once(timeout_sec=0.0 if self._bus.pending else timeout_sec)
+        if not self._bus.pending:
+            self._executor.spin_once(timeout_sec=timeout_sec)
+            self._polled = time.monotonic()
+        else:
+            now = time.monotonic()
+            if now - self._polled >= self._poll_period:
+                self._polled = now
+                self._executor.spin_once(timeout_sec=0.0)
         self._bus.deliver()
 
     def __getattr__(self, name):

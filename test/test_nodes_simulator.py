@@ -78,3 +78,54 @@ def test_the_slowest_commands_sim_time_is_in_the_statistics(sim):
     latency = sim.stats.summary()['latency']
     assert latency['max_at_s'] == pytest.approx(slow_at)
     assert latency['max_ms'] >= 100.0
+
+
+def test_the_first_step_waits_until_the_simulators_writers_matched_the_recorder(context):
+    """The recorder's status (its readers matched) is not enough: the writers' side too.
+
+    Discovery matches the two ends apart; a step offered before the simulator's
+    writers matched the recorder's readers is missing from the bag (one /clock,
+    /odom and /thruster_state short at t = 0). An echo whose QoS can never match
+    (transient local on a volatile topic) is not waited for.
+    """
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from auv_reconfig.ros.qos import LOOP_QOS, VISUAL_QOS
+    from auv_reconfig_interfaces.msg import RecorderStatus
+
+    sim = SimulatorNode(context=context, namespace='auv', parameter_overrides=[
+        Parameter('wait_for_recorder', value=True), Parameter('real_time_factor', value=0.0),
+        Parameter('visualization_rate_hz', value=0.0)])
+    others = []
+    try:
+        mine = ['/clock', '/auv/odom', '/auv/thruster_state', '/auv/visualization']
+        status = RecorderStatus(topics=mine, matched_publishers=[1] * 4)
+        sim._on_recorder(status)  # says matched, but no recorder is in the graph yet
+        sim._on_watchdog()
+        assert not sim._offering and not sim.published
+        echo = Node('echo', namespace='auv', context=context)
+        echo.create_subscription(Odometry, 'odom', lambda _m: None, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        recorder = Node('recorder', namespace='auv', context=context)
+        others += [echo, recorder]
+        for cls, topic, qos in ((Clock, '/clock', LOOP_QOS), (Odometry, 'odom', LOOP_QOS),
+                                (JointState, 'thruster_state', LOOP_QOS),
+                                (MarkerArray, 'visualization', VISUAL_QOS)):
+            recorder.create_subscription(cls, topic, lambda _m: None, qos)
+        end = time.monotonic() + 10.0
+        while not sim._offering and time.monotonic() < end:
+            sim._on_watchdog()  # what its timer does while nothing is offered
+            time.sleep(0.01)
+        assert sim._offering
+        assert sim.pub_odom.get_subscription_count() == 1  # the echo never matches
+        assert sim.published['/auv/odom'] == sim.published['/clock'] == 1
+    finally:
+        for node in others:
+            node.destroy_node()
+        sim.close()
+        sim.destroy_node()

@@ -244,6 +244,7 @@ class SimulatorNode(SuiteNode):
         # With a recorder to wait for, nothing goes out before it listens to all of it.
         self._offering = not p['wait_for_recorder']
         self._recorder_wait = (time.monotonic(), float(p['recorder_wait']))
+        self._recorder_matched = False  # the recorder's status: its readers matched ours
         if not self._offering:
             self.create_subscription(RecorderStatus, names.RECORDER_STATUS, self._on_recorder,
                                      LATCHED_QOS)
@@ -332,12 +333,27 @@ class SimulatorNode(SuiteNode):
                                                      names.THRUSTER_STATE,
                                                      names.VISUALIZATION)]
         if all(got.get(t, 0) >= 1 for t in mine):
+            self._recorder_matched = True
+            self._offer_when_heard()
+
+    def _offer_when_heard(self):
+        """Offer the first step once this node's writers matched the recorder too.
+
+        The recorder's status says its readers matched these publishers; the
+        writers' side of the match may come later (a step offered before it would
+        be missing from the bag), so it is checked here and again by the watchdog.
+        """
+        if self._recorder_matched and self.heard_by(names.RECORDER, (
+                self.pub_clock, self.pub_odom, self.pub_state, self.pub_markers)):
             self.get_logger().info('recorder listening: offering the first step')
             self._offering = True
             self._publish()
 
     def _on_watchdog(self):
         if not self._offering:
+            self._offer_when_heard()
+            if self._offering:
+                return
             since, wait = self._recorder_wait
             if time.monotonic() - since > wait:
                 self.get_logger().error(f'recorder not listening after {wait:g} s: offering '

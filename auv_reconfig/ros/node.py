@@ -33,6 +33,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 
 from auv_reconfig.core.files import write_atomic
 from auv_reconfig.ros import intraprocess
@@ -117,6 +118,31 @@ class SuiteNode(Node):
             return None
         return self.create_timer(1.0 / rate_hz, callback,
                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def heard_by(self, node_name, publishers):
+        """Whether ``node_name`` (in this node's namespace) hears all of ``publishers``.
+
+        Discovery matches the two ends of a topic separately: a subscriber that
+        reports a publisher matched may not be matched by that publisher's writer
+        yet, and what the writer sends meanwhile never reaches it. True when, for
+        each publisher, the graph shows a subscription of ``node_name`` and the
+        writer has matched every subscription in the graph whose QoS is compatible
+        with its own (an incompatible one, such as a transient-local echo of a
+        volatile topic, is never matched and is not waited for).
+        """
+        namespace = self.get_namespace()
+        for pub in publishers:
+            subs = self.get_subscriptions_info_by_topic(pub.topic_name)
+            if not any(s.node_name == node_name and s.node_namespace == namespace
+                       for s in subs):
+                return False
+            offered = pub.qos_profile
+            compatible = sum(
+                qos_check_compatible(offered, s.qos_profile)[0]
+                != QoSCompatibility.ERROR for s in subs)
+            if pub.get_subscription_count() < compatible:
+                return False
+        return True
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""

@@ -5,7 +5,10 @@
   line says otherwise (the simulator, which owns time, sets it false).
 * Counting: every publisher counts what it sent, per topic (``published``);
   with the ``counts_file`` parameter set the counts are written there as JSON
-  when the node closes, so a test (or a user) can compare them with a bag.
+  when the node closes, so a test (or a user) can compare them with a bag. A
+  publisher's first message waits (0.5 s at most) until its writer matched every
+  subscription the graph shows: discovery matches a topic's two ends apart, and a
+  reader its writer has not matched yet would miss the message.
 * Composed: in a process that composes several nodes (``nodes/loop.py``), a
   subscription to a topic the process hands over itself (``ros.intraprocess``)
   is an intra-process one, and each message published on it goes to those
@@ -40,6 +43,8 @@ from auv_reconfig.ros import intraprocess
 from auv_reconfig.ros.params import name_undeclared, overrides
 
 ACK_WAIT = 0.5  # s a closing node waits for its subscribers to acknowledge its messages
+# s a publisher's first message waits for its writer to match the subscriptions in the graph
+MATCH_WAIT = 0.5
 
 
 class _CountingPublisher:
@@ -47,16 +52,22 @@ class _CountingPublisher:
 
     With ``bus`` (an ``IntraProcess`` that delivers its topic) each message also
     goes to the process's own subscriptions of the topic, without serialisation.
+    The first message waits (``MATCH_WAIT`` s at most) until the writer matched
+    every subscription ``node`` sees in the graph (``SuiteNode.wait_matched``).
     """
 
-    def __init__(self, publisher, counts, bus=None):
+    def __init__(self, publisher, counts, node, bus=None):
         self._publisher = publisher
         self._counts = counts
         self._topic = publisher.topic_name
         self._bus = bus
+        self._node = node  # None once the first message went
 
     def publish(self, msg):
         """Publish ``msg`` and count it."""
+        if self._node is not None:
+            node, self._node = self._node, None
+            node.wait_matched(self._publisher, MATCH_WAIT)
         self._publisher.publish(msg)
         self._counts[self._topic] += 1
         if self._bus is not None:
@@ -134,15 +145,32 @@ class SuiteNode(Node):
         for pub in publishers:
             subs = self.get_subscriptions_info_by_topic(pub.topic_name)
             if not any(s.node_name == node_name and s.node_namespace == namespace
-                       for s in subs):
-                return False
-            offered = pub.qos_profile
-            compatible = sum(
-                qos_check_compatible(offered, s.qos_profile)[0]
-                != QoSCompatibility.ERROR for s in subs)
-            if pub.get_subscription_count() < compatible:
+                       for s in subs) or self.unmatched(pub, subs):
                 return False
         return True
+
+    def unmatched(self, pub, subs=None):
+        """How many of the graph's subscriptions of ``pub``'s topic its writer has not matched.
+
+        Only subscriptions whose QoS is compatible with the publisher's count: an
+        incompatible one is never matched. ``subs``: the graph's, if already asked.
+        """
+        if subs is None:
+            subs = self.get_subscriptions_info_by_topic(pub.topic_name)
+        offered = pub.qos_profile
+        compatible = sum(qos_check_compatible(offered, s.qos_profile)[0]
+                         != QoSCompatibility.ERROR for s in subs)
+        return max(0, compatible - pub.get_subscription_count())
+
+    def wait_matched(self, pub, timeout):
+        """Wait (``timeout`` s at most) until ``pub``'s writer matched the graph's subscribers.
+
+        Before a publisher's first message: a subscriber discovered but not yet
+        matched by the writer (discovery matches the two ends apart) would miss it.
+        """
+        end = time.monotonic() + timeout
+        while self.unmatched(pub) and time.monotonic() < end:
+            time.sleep(0.002)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A publisher whose messages are counted in ``published``."""
@@ -152,7 +180,7 @@ class SuiteNode(Node):
         bus = intraprocess.bus_of(self.context)
         if bus is not None and bus.covers(self, topic) is None:
             bus = None
-        return _CountingPublisher(pub, self.published, bus)
+        return _CountingPublisher(pub, self.published, self, bus)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         """A subscription; in a composed process, an intra-process one for the loop's topics.

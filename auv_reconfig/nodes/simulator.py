@@ -329,12 +329,13 @@ class SimulatorNode(SuiteNode):
         if self._offering:
             return
         got = dict(zip(msg.topics, msg.matched_publishers, strict=False))
-        mine = [self.resolve_topic_name(t) for t in (names.CLOCK, names.ODOM,
-                                                     names.THRUSTER_STATE,
-                                                     names.VISUALIZATION)]
-        if all(got.get(t, 0) >= 1 for t in mine):
+        if all(got.get(pub.topic_name, 0) >= 1 for pub in self._recorded()):
             self._recorder_matched = True
             self._offer_when_heard()
+
+    def _recorded(self):
+        """The publishers the recorder must hear before the first step goes out."""
+        return (self.pub_clock, self.pub_odom, self.pub_state, self.pub_markers)
 
     def _offer_when_heard(self):
         """Offer the first step once this node's writers matched the recorder too.
@@ -343,8 +344,7 @@ class SimulatorNode(SuiteNode):
         writers' side of the match may come later (a step offered before it would
         be missing from the bag), so it is checked here and again by the watchdog.
         """
-        if self._recorder_matched and self.heard_by(names.RECORDER, (
-                self.pub_clock, self.pub_odom, self.pub_state, self.pub_markers)):
+        if self._recorder_matched and self.heard_by(names.RECORDER, self._recorded()):
             self.get_logger().info('recorder listening: offering the first step')
             self._offering = True
             self._publish()

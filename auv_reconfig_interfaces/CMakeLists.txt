@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FaultEvent.msg"
   "msg/EnsembleFitness.msg"
   "msg/RecorderStatus.msg"
+  "msg/RecordBatch.msg"
   "srv/Reconfigure.srv"
   "srv/InjectFault.srv"
   DEPENDENCIES geometry_msgs std_msgs

@@ -8,6 +8,8 @@
     use_sim_time: false           # wall time: log times are receive times (rosbag2's rule)
     output: ''                    # bag directory to create; '' = runs/<UTC timestamp>/bag
     record_all: false             # also record every other topic that appears
+    batched: false                # the composed loop's per-step topics from its batches
+                                  # (record_batch); auv-reconfig mission --composed sets it
     discovery_period: 0.2         # s between graph polls
     queue_depth: 1000             # messages of subscription history per topic
     take_period: 0.01             # s: after a message, take what came meanwhile in one go

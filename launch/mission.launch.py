@@ -145,6 +145,8 @@ def _nodes(context):
                                 live_port=live_port,
                                 departure=str(suite.departure_file(output, m.vehicle,
                                                                    departure)))
+    if composed and record:  # the loop's per-step topics reach the recorder in its batches
+        overrides[names.RECORDER]['batched'] = True
     actions = [LogInfo(msg=f'auv_reconfig: namespace /{namespace}, run folder {output}')]
     supervisor = None
     for spec in suite.SUITE:

@@ -109,6 +109,7 @@ def test_nodes_are_the_suite_with_its_parameters(launch_file, tmp_path):
         assert Path(files) == REPO / 'config' / f'{spec.name}.yaml'
         assert sim == {'use_sim_time': spec.sim_time}
         assert overrides['counts_file'].startswith(str(tmp_path / 'run'))
+        assert 'batched' not in overrides  # separate loop nodes: each topic of its own
         if spec.name == names.SUPERVISOR:
             assert overrides['mission_file'] == mission
             assert overrides['results_file'] == str(tmp_path / 'run' / 'results.json')
@@ -133,6 +134,8 @@ def test_composed_runs_the_loop_executable_with_each_nodes_parameters(launch_fil
                                                        names.LOOP]
     loop = nodes[-1].kwargs
     assert loop['namespace'] == 'auv2' and 'name' not in loop  # each node keeps its name
+    # The recorder takes the composed loop's per-step topics from its batches.
+    assert nodes[0].kwargs['parameters'][1]['batched'] is True
     files = [Path(f) for f in loop['parameters']]
     assert files[0::2] == [REPO / 'config' / f'{m}.yaml' for m in names.LOOP_MEMBERS]
     for member, path in zip(names.LOOP_MEMBERS, files[1::2], strict=True):

@@ -7,6 +7,11 @@ In-process nodes: two suite nodes composed in one context hand a message over as
 the same object, with no middleware subscription, while a node of another context
 still receives it through the middleware; a node on sim time takes ``/clock`` that
 way too; a topic the loop does not cover goes through the middleware as before.
+Batches for the recorder: what is kept while a batch subscription is matched, when
+a batch goes (nothing else queued, old enough, full), what it holds, and that a
+node's close sends the last one; in-process, a batched recorder writes each
+message of a composed loop's batches to its own topic, byte for byte, with no
+subscription of its own on those topics.
 """
 
 import time
@@ -108,6 +113,73 @@ def test_the_executor_waits_when_nothing_is_queued_and_is_polled_at_most_every_p
     assert inner.calls[-1] == 0.0 and len(got) == 52
 
 
+class _BatchPublisher:
+    """What the bus asks of the RecordBatch publisher: its matches, its messages."""
+
+    def __init__(self, subscribers=1):
+        self.subscribers = subscribers
+        self.sent = []
+        self.topic_name = '/auv/record_batch'
+
+    def get_subscription_count(self):
+        return self.subscribers
+
+    def publish(self, msg):
+        self.sent.append(msg)
+
+
+def test_a_batch_holds_each_kept_message_and_goes_when_due():
+    from auv_reconfig.ros import intraprocess
+
+    bus = IntraProcess(['odom'], batched=['odom', '/clock'])
+    node = _Node()
+    assert bus.batches(node, 'odom') == '/auv/odom' and bus.batches(node, 'wrench') is None
+    assert not bus.recording()  # no batch publisher yet
+    pub = bus.batch_publisher = _BatchPublisher(subscribers=0)
+    assert not bus.recording()  # nobody takes batches: messages go as they are
+    pub.subscribers = 1
+    assert bus.recording()
+    assert not bus.flush_due()  # nothing kept
+    bus.record('/auv/odom', 'nav_msgs/msg/Odometry', b'abc')
+    bus.record('/clock', 'rosgraph_msgs/msg/Clock', b'')
+    bus.record('/auv/odom', 'nav_msgs/msg/Odometry', b'defg')
+    bus.subscribe(node, '/auv/odom', lambda m: None)
+    bus.publish('/auv/odom', 1)  # the loop is still busy: the batch waits
+    assert not bus.flush_due()
+    time.sleep(intraprocess.RECORD_PERIOD)
+    assert bus.flush_due()  # old enough
+    bus.deliver()
+    bus.flush()
+    (msg,) = pub.sent
+    assert list(msg.topics) == ['/auv/odom', '/clock', '/auv/odom']
+    assert list(msg.types) == ['nav_msgs/msg/Odometry', 'rosgraph_msgs/msg/Clock',
+                               'nav_msgs/msg/Odometry']
+    assert list(msg.ends) == [3, 3, 7] and msg.data.tobytes() == b'abcdefg'
+    assert len(msg.stamps) == 3 and list(msg.stamps) == sorted(msg.stamps)
+    assert abs(msg.stamps[0] - time.time_ns()) < 5e9
+    bus.flush()  # nothing kept: nothing sent
+    assert len(pub.sent) == 1
+    bus.record('/auv/odom', 'nav_msgs/msg/Odometry', b'x')
+    assert bus.flush_due()  # nothing else queued: at once
+    for _ in range(intraprocess.RECORD_LIMIT):
+        bus.record('/auv/odom', 'nav_msgs/msg/Odometry', b'x')
+    bus.publish('/auv/odom', 2)
+    assert bus.flush_due()  # full, though young and the loop busy
+
+
+def test_the_executor_sends_a_batch_once_the_loop_is_idle():
+    from auv_reconfig.ros.intraprocess import Executor
+
+    bus = IntraProcess(['odom'], batched=['odom'])
+    pub = bus.batch_publisher = _BatchPublisher()
+    node = _Node()
+    bus.subscribe(node, '/auv/odom', lambda m: bus.record('/auv/odom', 'x/msg/Y', b'z'))
+    executor = Executor(_Executor(), bus)
+    bus.publish('/auv/odom', 1)
+    executor.spin_once(timeout_sec=0.1)
+    assert len(pub.sent) == 1 and list(pub.sent[0].ends) == [1]
+
+
 @pytest.mark.ros
 def test_composed_nodes_hand_messages_over_and_the_middleware_still_carries_them(context):
     import rclpy
@@ -172,3 +244,99 @@ def test_composed_nodes_hand_messages_over_and_the_middleware_still_carries_them
             node.destroy_node()
         outside.destroy_node()
         rclpy.try_shutdown(context=outside_ctx)
+
+
+def test_a_batch_that_does_not_split_is_named_by_its_field():
+    from auv_reconfig.nodes.recorder import batch_problem
+    from auv_reconfig_interfaces.msg import RecordBatch
+
+    def batch(**fields):
+        base = dict(topics=['/a', '/b'], types=['x/msg/Y'] * 2, stamps=[1, 2], ends=[2, 5],
+                    data=b'abcde')
+        return RecordBatch(**{**base, **fields})
+
+    assert batch_problem(batch()) is None
+    assert batch_problem(batch(types=['x/msg/Y'])) == 'types has 1 entries, topics 2'
+    assert batch_problem(batch(stamps=[1, 2, 3])) == 'stamps has 3 entries, topics 2'
+    assert batch_problem(batch(ends=[3, 2])) == 'ends[1] = 2 is before ends[0] = 3'
+    assert batch_problem(batch(ends=[2, 4])) == 'ends[-1] = 4 but data has 5 bytes'
+
+
+@pytest.mark.ros
+def test_a_batched_recorder_writes_the_loops_batches_to_their_own_topics(context, tmp_path):
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from auv_reconfig.graph import names
+    from auv_reconfig.nodes.recorder import Recorder
+    from auv_reconfig.recording import BagReader
+    from auv_reconfig.ros import intraprocess
+    from auv_reconfig.ros.node import SuiteNode
+    from auv_reconfig.ros.qos import BATCH_QOS, LOOP_QOS
+
+    bus = intraprocess.compose(context, [names.ODOM], batched=[names.ODOM])
+    source = SuiteNode('source', sim_time=False, context=context, namespace='auv')
+    odom = source.create_publisher(Odometry, names.ODOM, LOOP_QOS)
+    other = source.create_publisher(String, 'other', LOOP_QOS)
+    batch = bus.attach_recorder(source, names.RECORD_BATCH, BATCH_QOS)
+    assert odom.batched and not other.batched
+    assert source.recorder_ends((odom, other)) == (odom, other)  # no batched recorder yet
+    rec_ctx = rclpy.Context()
+    rclpy.init(context=rec_ctx)
+    recorder = None
+    try:
+        recorder = Recorder(context=rec_ctx, namespace='auv', parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag')),
+            Parameter('batched', value=True), Parameter('fsync', value=False),
+            Parameter('topics', value=[f'{names.ODOM}:nav_msgs/msg/Odometry',
+                                       'other:std_msgs/msg/String'])])
+        # The batched topic has no subscription of its own; the other topic has.
+        assert sorted(s.topic_name for s in recorder.subscriptions) == [
+            '/auv/other', '/auv/record_batch']
+        executor = intraprocess.Executor(SingleThreadedExecutor(context=context), bus)
+        executor.add_node(source)
+        rec_exec = SingleThreadedExecutor(context=rec_ctx)
+        rec_exec.add_node(recorder)
+        end = time.monotonic() + 10.0
+        while not (source.heard_by(names.RECORDER, source.recorder_ends((odom, other)))
+                   and bus.recording()):
+            assert time.monotonic() < end, 'the recorder never matched the batches'
+            executor.spin_once(timeout_sec=0.02)
+            rec_exec.spin_once(timeout_sec=0.02)
+        assert source.recorder_ends((odom, other)) == (other, batch)
+        sent = []
+        for i in range(3):
+            msg = Odometry()
+            msg.pose.pose.position.x = float(i)
+            msg.child_frame_id = f'step {i}'
+            odom.publish(msg)
+            sent.append(serialize_message(msg))
+        other.publish(String(data='direct'))
+        executor.spin_once(timeout_sec=0.0)  # nothing else queued: the batch goes
+        end = time.monotonic() + 10.0
+        while recorder.bag.counts().get('/auv/odom', 0) < 3 or not recorder.bag.counts().get(
+                '/auv/other'):
+            assert time.monotonic() < end, recorder.bag.counts()
+            rec_exec.spin_once(timeout_sec=0.02)
+        recorder._discover()  # the status: the batched topic matched through the batches
+        rows, ready = recorder._status
+        assert ('/auv/odom', 1, 1) in rows and ready
+        assert source.published == {'/auv/odom': 3, '/auv/other': 1}
+        recorder.close()
+        reader = BagReader(tmp_path / 'bag')
+        got = [(m.topic, bytes(m.data)) for m in reader.messages()]
+        assert [d for t, d in got if t == '/auv/odom'] == sent
+        assert reader.topics['/auv/odom'].type == 'nav_msgs/msg/Odometry'
+        assert 'reliable' in reader.topics['/auv/odom'].offered_qos_profiles.lower()
+        assert '/auv/record_batch' not in reader.topics
+    finally:
+        source.close()
+        source.destroy_node()
+        if recorder is not None:
+            recorder.close()
+            recorder.destroy_node()
+        rclpy.try_shutdown(context=rec_ctx)

@@ -563,6 +563,8 @@ def run(args):
         order.insert(first, names.LOOP)
     if not record:
         overrides[names.SUPERVISOR]['wait_for_recorder'] = False
+    elif args.composed:  # the loop's per-step topics reach the recorder in its batches
+        overrides[RECORDER]['batched'] = True
     print(f'mission {mission.name}: {len(tasks)} tasks at {1.0 / tasks[0].dt:g} Hz, '
           f'real-time factor {args.real_time_factor:g}, plan {plan_path}, namespace '
           f'/{args.namespace.strip("/")}, ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, run folder '

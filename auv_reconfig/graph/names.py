@@ -110,6 +110,13 @@ LOOP_NODES = (SIMULATOR, CONTROLLER, ALLOCATOR, SUPERVISOR)
 # (``ros.intraprocess``): every topic one of them publishes and another takes.
 INTRA_PROCESS = (CLOCK, ODOM, THRUSTER_STATE, THRUSTER_COMMAND, THRUSTER_SETPOINT,
                  WRENCH_DESIRED, CONTROL_INTEGRAL, REFERENCE, MISSION_STATUS)
+# What the composed loop sends a batched recorder (``ros.intraprocess``, the recorder's
+# ``batched``) in one RecordBatch message on RECORD_BATCH in place of one message per
+# topic: the topics its nodes publish at every control step (nine messages per step).
+# Shared absolute topics (/tf, /diagnostics) and the low-rate ones stay direct.
+RECORD_BATCHED = (CLOCK, ODOM, THRUSTER_STATE, WRENCH_DESIRED, CONTROL_INTEGRAL,
+                  THRUSTER_COMMAND, WRENCH_ACHIEVED, ALLOCATION_SATURATED, REFERENCE)
+RECORD_BATCH = 'record_batch'
 
 
 def topic_entries():

@@ -9,11 +9,13 @@ what goes is the middleware's work between them: what one of them publishes
 for another (``graph.names.INTRA_PROCESS``) is handed over within the process
 as the same message object (``ros.intraprocess``, as rclcpp's intra-process
 communication does), and published on the middleware too for the recorder and
-any other process. So the loop costs under half the CPU of the separate
-processes (``bench/bench_loop.py``'s composed way) and takes one core at most,
-leaving the other to the search. An outside publisher on one of those topics
-is not heard by the composed loop (run the separate executables to drive one
-of its nodes by hand).
+any other process; for a batched recorder (``batched: true``, what
+``--composed`` starts) the per-step topics go in one ``RecordBatch`` per
+``ros.intraprocess.RECORD_PERIOD`` in place of nine messages per step. So the
+loop costs under half the CPU of the separate processes (``bench/bench_loop.py``'s
+composed way) and takes one core at most, leaving the other to the search. An
+outside publisher on one of those topics is not heard by the composed loop (run
+the separate executables to drive one of its nodes by hand).
 
 The process ends when the supervisor ends the mission, with its exit status
 (0 complete, 3 degraded, 1 failed, 2 refused); a stop signal or an exception in
@@ -46,7 +48,8 @@ MEMBERS = (SimulatorNode, ControllerNode, AllocatorNode, SupervisorNode)
 
 def main(args=None):
     """Run the four loop nodes in one process."""
-    return run(MEMBERS, args, name=names.LOOP, intra_process=names.INTRA_PROCESS)
+    return run(MEMBERS, args, name=names.LOOP, intra_process=names.INTRA_PROCESS,
+               record_batch=(names.RECORD_BATCHED, names.RECORD_BATCH))
 
 
 console = entry(main)

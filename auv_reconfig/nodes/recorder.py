@@ -29,6 +29,16 @@ middleware holds it, up to ``queue_depth`` per topic), instead of waking for eac
 of the loop's nine messages per control step: a third less CPU at a real-time
 factor of 5 (``bench/bench_loop.py``). A message's receive time is then the time
 it was taken, at most ``take_period`` after it arrived (0: each as it comes).
+
+``batched`` (what ``auv-reconfig mission --composed`` and the launch file's
+``composed:=true`` set) takes the composed loop's per-step topics
+(``graph.names.RECORD_BATCHED``: nine messages per control step) from its
+``RecordBatch`` messages on ``record_batch`` (``ros.intraprocess``), each batch
+the CDR bytes of what the loop published since the last one, and writes every
+message to its own topic in the bag as if it had been taken from there; those
+topics then have no subscription of their own. The status reports such a topic
+matched once the batch subscription matched the loop. Without a composed loop
+(the separate executables) nothing comes in batches: leave ``batched`` false.
 """
 
 import time
@@ -50,7 +60,7 @@ from auv_reconfig.ros.node import SuiteNode
 from auv_reconfig.ros.params import declare
 from auv_reconfig.ros.qos import LATCHED_QOS
 from auv_reconfig.ros.runner import entry, run
-from auv_reconfig_interfaces.msg import RecorderStatus
+from auv_reconfig_interfaces.msg import RecordBatch, RecorderStatus
 
 # The suite's topics and types, from the one list of names (relative: resolved in the
 # recorder's namespace, so a recorder beside a vehicle's suite records that vehicle).
@@ -113,6 +123,22 @@ def _topic_entries(entries):
     return None
 
 
+def batch_problem(msg):
+    """Why a ``RecordBatch`` cannot be split into its messages (the field), or None."""
+    n = len(msg.topics)
+    for field in ('types', 'stamps', 'ends'):
+        if len(getattr(msg, field)) != n:
+            return f'{field} has {len(getattr(msg, field))} entries, topics {n}'
+    start = 0
+    for i, end in enumerate(msg.ends):
+        if end < start:
+            return f'ends[{i}] = {end} is before ends[{i - 1}] = {start}'
+        start = end
+    if start != len(msg.data):
+        return f'ends[-1] = {start} but data has {len(msg.data)} bytes'
+    return None
+
+
 # The most callbacks one batch runs (spin): a batch ends before the stop flag waits long.
 BATCH_LIMIT = 10_000
 
@@ -122,6 +148,8 @@ PARAMS = [
     Param('topics', list(SUITE_TOPICS), "'name' or 'name:pkg/msg/Type' entries; relative "
           'names are resolved in the recorder namespace', check=_topic_entries, read_only=True),
     Param('record_all', False, 'also record every topic discovered (may change live)'),
+    Param('batched', False, "take the composed loop's per-step topics from its batches on "
+          f"{names.RECORD_BATCH} (auv-reconfig mission --composed sets it)", read_only=True),
     Param('discovery_period', 0.2, 'graph polling period, s', lo=0.01, hi=60.0,
           read_only=True),
     Param('queue_depth', 1000, 'subscription history depth, messages', lo=1, hi=1_000_000,
@@ -153,6 +181,9 @@ class Recorder(SuiteNode):
         for item in p['topics'] or []:
             name, type_name = parse_topic_entry(item)
             self._wanted[self.resolve_topic_name(name)] = type_name
+        # The topics that come in the composed loop's batches (no subscription of their own).
+        self._batched = frozenset(self.resolve_topic_name(t) for t in names.RECORD_BATCHED) \
+            if p['batched'] else frozenset()
         output = str(p['output']) or default_output()
         mission = str(p['mission_file'])
         vehicle = str(p['vehicle_file']) or (resolve_vehicle(mission) if mission else '')
@@ -179,8 +210,14 @@ class Recorder(SuiteNode):
         self.taken = 0  # messages taken from DDS (duplicates included)
         self._overlap = Overlap()  # what a resubscription delivers again (recorded once)
         for name, type_name in self._wanted.items():
-            if type_name is not None:
+            if type_name is not None and name not in self._batched:
                 self._subscribe(name, type_name, [])
+        self._batch_sub = None
+        if self._batched:
+            self._batch_sub = self.create_subscription(
+                RecordBatch, names.RECORD_BATCH, self._on_batch,
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
+                           reliability=ReliabilityPolicy.RELIABLE), event_callbacks=NO_EVENTS)
         period = float(p['discovery_period'])
         self._status = None  # the last RecorderStatus contents published
         # Its own status is about the record, not part of it: not recorded, not counted.
@@ -238,7 +275,7 @@ class Recorder(SuiteNode):
     def _discover(self):
         own = self.resolve_topic_name(names.RECORDER_STATUS)  # its own status: not a record
         for name, types in self.get_topic_names_and_types():
-            if name in _IGNORED or name == own or not types:
+            if name in _IGNORED or name == own or not types or name in self._batched:
                 continue
             if name not in self._wanted and not self._record_all:
                 continue
@@ -253,10 +290,14 @@ class Recorder(SuiteNode):
     def _publish_status(self):
         """Publish RecorderStatus when what is matched (or ready) changed."""
         rows = []
-        for name in sorted(self._subs):
-            sub = self._subs[name][0]
+        batch_matched = self._batch_sub is not None and self._batch_sub.get_publisher_count()
+        for name in sorted({*self._subs, *self._batched_recorded()}):
             graph = self.count_publishers(name)
-            matched = sub.get_publisher_count() if sub is not None else 0
+            if name in self._batched:
+                matched = graph if batch_matched else 0
+            else:
+                sub = self._subs[name][0]
+                matched = sub.get_publisher_count() if sub is not None else 0
             rows.append((name, graph, matched))
         ready = all(m >= g for _, g, m in rows)
         key = (tuple(rows), ready)
@@ -272,6 +313,46 @@ class Recorder(SuiteNode):
         msg.messages = [int(counts.get(r[0], 0)) for r in rows]
         self.pub_status.publish(msg)
 
+    def _batched_recorded(self):
+        """The batched topics this recorder records (wanted, or every one with record_all)."""
+        if self._record_all:
+            return self._batched
+        return self._batched & self._wanted.keys()
+
+    def _on_batch(self, msg):
+        """Write each message of a composed loop's batch to its own topic."""
+        now = time.time_ns()
+        self.taken += 1
+        self.last_message = time.monotonic()
+        if self.bag.failure is not None:
+            return
+        why = batch_problem(msg)
+        if why is not None:
+            self.get_logger().error(f'ignored a {names.RECORD_BATCH} message: {why}',
+                                    throttle_duration_sec=2.0)
+            return
+        data = msg.data.tobytes()
+        start = 0
+        recorded = self._batched_recorded()
+        try:
+            for name, type_name, end in zip(msg.topics, msg.types, msg.ends, strict=True):
+                if name in recorded:
+                    if not self.bag.has_topic(name):
+                        self._add_topic(name, self._wanted.get(name) or type_name)
+                    self.bag.write(name, data[start:end], now)
+                start = end
+        except BagWriteError as exc:
+            self._stop_on(exc)
+        except ValueError as exc:  # a type name that is none
+            self.get_logger().error(f'ignored the rest of a {names.RECORD_BATCH} message: '
+                                    f'{exc}', throttle_duration_sec=2.0)
+
+    def _add_topic(self, name, type_name):
+        """Register ``name`` in the bag with the QoS its publishers offer now."""
+        offered = [profile_to_dict(i.qos_profile)
+                   for i in self.get_publishers_info_by_topic(name)]
+        self.bag.add_topic(name, normalize_type(type_name), offered)
+
     def _on_message(self, name, data, serial):
         now = time.time_ns()
         self.taken += 1
@@ -285,9 +366,7 @@ class Recorder(SuiteNode):
             return  # the bag ended at its last complete chunk; the node is stopping
         try:
             if not self.bag.has_topic(name):
-                offered = [profile_to_dict(i.qos_profile)
-                           for i in self.get_publishers_info_by_topic(name)]
-                self.bag.add_topic(name, self._subs[name][1], offered)
+                self._add_topic(name, self._subs[name][1])
             self.bag.write(name, data, now)
         except BagWriteError as exc:
             self._stop_on(exc)
@@ -344,7 +423,8 @@ class Recorder(SuiteNode):
     def _publishers_left(self):
         """True while another node still publishes on a recorded topic."""
         own = self.get_fully_qualified_name()
-        for name in self._subs:
+        batch = [self._batch_sub.topic_name] if self._batch_sub is not None else []
+        for name in [*self._subs, *batch]:
             for info in self.get_publishers_info_by_topic(name):
                 if f'{info.node_namespace.rstrip("/")}/{info.node_name}' != own:
                     return True

@@ -344,7 +344,8 @@ class SimulatorNode(SuiteNode):
         writers' side of the match may come later (a step offered before it would
         be missing from the bag), so it is checked here and again by the watchdog.
         """
-        if self._recorder_matched and self.heard_by(names.RECORDER, self._recorded()):
+        if self._recorder_matched and self.heard_by(names.RECORDER,
+                                                    self.recorder_ends(self._recorded())):
             self.get_logger().info('recorder listening: offering the first step')
             self._offering = True
             self._publish()

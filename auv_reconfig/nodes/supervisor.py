@@ -355,8 +355,8 @@ class SupervisorNode(SuiteNode):
             # Its own writers must have matched the recorder too (``heard_by``): the
             # recorder's status only says its readers matched.
             if r is not None and r.ready and self._recorder_covers(r) and self.heard_by(
-                    names.RECORDER, (self.pub_ref, self.pub_setpoint, self.pub_status,
-                                     self.pub_event)):
+                    names.RECORDER, self.recorder_ends((self.pub_ref, self.pub_setpoint,
+                                                        self.pub_status, self.pub_event))):
                 self.get_logger().info(f'recorder ready: {len(r.topics)} topics matched')
                 self._gate = None
             elif waited > self.p['recorder_wait']:

@@ -12,7 +12,8 @@
 * Composed: in a process that composes several nodes (``nodes/loop.py``), a
   subscription to a topic the process hands over itself (``ros.intraprocess``)
   is an intra-process one, and each message published on it goes to those
-  subscriptions as well as to the middleware.
+  subscriptions as well as to the middleware; the per-step topics go to a
+  batched recorder in batches (``recorder_ends`` names what it hears).
 * Closing: ``close()`` cancels timers and destroys subscriptions and services
   before the context goes down, so no callback runs on a dying context, then
   waits (0.5 s at most in all) until every subscriber acknowledged what this node
@@ -37,6 +38,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
+from rclpy.serialization import serialize_message
 
 from auv_reconfig.core.files import write_atomic
 from auv_reconfig.ros import intraprocess
@@ -51,16 +53,23 @@ class _CountingPublisher:
     """A publisher that counts what it publishes (every other attribute is the publisher's).
 
     With ``bus`` (an ``IntraProcess`` that delivers its topic) each message also
-    goes to the process's own subscriptions of the topic, without serialisation.
+    goes to the process's own subscriptions of the topic, without serialisation;
+    with ``batch`` (the ``IntraProcess`` whose batches carry its topic), while a
+    batched recorder listens, it is serialised once, its bytes published and kept
+    for the recorder's next batch (``ros.intraprocess``).
     The first message waits (``MATCH_WAIT`` s at most) until the writer matched
     every subscription ``node`` sees in the graph (``SuiteNode.wait_matched``).
     """
 
-    def __init__(self, publisher, counts, node, bus=None):
+    def __init__(self, publisher, counts, node, bus=None, batch=None):
         self._publisher = publisher
         self._counts = counts
         self._topic = publisher.topic_name
         self._bus = bus
+        self._batch_bus = batch
+        if batch is not None:  # the type a batch names: pkg/msg/Type
+            cls = publisher.msg_type
+            self._type = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
         self._node = node  # None once the first message went
 
     def publish(self, msg):
@@ -68,10 +77,21 @@ class _CountingPublisher:
         if self._node is not None:
             node, self._node = self._node, None
             node.wait_matched(self._publisher, MATCH_WAIT)
-        self._publisher.publish(msg)
+        batch = self._batch_bus
+        if batch is not None and batch.recording():
+            data = serialize_message(msg)
+            self._publisher.publish(data)
+            batch.record(self._topic, self._type, data)
+        else:
+            self._publisher.publish(msg)
         self._counts[self._topic] += 1
         if self._bus is not None:
             self._bus.publish(self._topic, msg)
+
+    @property
+    def batched(self):
+        """Whether its messages may go to a batched recorder in the process's batches."""
+        return self._batch_bus is not None
 
     def __getattr__(self, name):
         return getattr(self._publisher, name)
@@ -149,6 +169,22 @@ class SuiteNode(Node):
                 return False
         return True
 
+    def recorder_ends(self, publishers):
+        """The writers a recorder takes ``publishers``' messages from.
+
+        Each publisher itself, except in a composed process whose batch topic has a
+        subscription in the graph (a batched recorder): for the per-step topics it
+        is the process's ``RecordBatch`` publisher (``ros.intraprocess``).
+        """
+        bus = intraprocess.bus_of(self.context)
+        batch = None if bus is None else bus.batch_publisher
+        if batch is None or not self.count_subscribers(batch.topic_name):
+            return tuple(publishers)
+        ends = [pub for pub in publishers if not getattr(pub, 'batched', False)]
+        if len(ends) < len(publishers):
+            ends.append(batch)
+        return tuple(ends)
+
     def unmatched(self, pub, subs=None):
         """How many of the graph's subscriptions of ``pub``'s topic its writer has not matched.
 
@@ -178,9 +214,11 @@ class SuiteNode(Node):
         if not getattr(self, '_counting', False):
             return pub
         bus = intraprocess.bus_of(self.context)
-        if bus is not None and bus.covers(self, topic) is None:
-            bus = None
-        return _CountingPublisher(pub, self.published, self, bus)
+        if bus is None:
+            return _CountingPublisher(pub, self.published, self)
+        return _CountingPublisher(pub, self.published, self,
+                                  bus if bus.covers(self, topic) is not None else None,
+                                  bus if bus.batches(self, topic) is not None else None)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         """A subscription; in a composed process, an intra-process one for the loop's topics.
@@ -221,13 +259,21 @@ class SuiteNode(Node):
         for sub in list(self.subscriptions):
             self.destroy_subscription(sub)
         bus = intraprocess.bus_of(self.context)
+        publishers = list(self.publishers)
         if bus is not None:
             bus.close(self)
+            # What the process kept for the recorder goes first, and is waited for too.
+            try:
+                bus.flush()
+            except Exception as exc:  # noqa: BLE001 - a closing node must not raise
+                self.get_logger().warning(f'the last batch for the recorder was not sent: {exc}')
+            if bus.batch_publisher is not None and bus.batch_publisher not in publishers:
+                publishers.append(bus.batch_publisher)
         for srv in list(self.services):
             self.destroy_service(srv)
         end = time.monotonic() + ACK_WAIT
         unacked = []
-        for pub in list(self.publishers):
+        for pub in publishers:
             left = max(0.0, end - time.monotonic())
             try:
                 if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):

@@ -12,6 +12,8 @@ uses the depth. Setpoints and configuration-like topics are latched
 (mission status, /diagnostics, optimizer progress) keep their last 20 messages
 for late joiners: the recorder gets what was said before it matched (the
 supervisor's first "waiting for the simulator"), and so does a user's echo.
+The composed loop's batches for the recorder (``ros.intraprocess``) keep 1,000
+(10 s of batches at most every 0.01 s): only the recorder reads them.
 Markers are latched with a short history: a viewer that joins late draws the
 scene at once, and a recorder that falls behind for a moment loses none.
 """
@@ -25,3 +27,4 @@ STATUS_QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 VISUAL_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+BATCH_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

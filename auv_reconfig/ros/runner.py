@@ -32,6 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from auv_reconfig.ros import intraprocess
 from auv_reconfig.ros.params import undeclared_overrides
+from auv_reconfig.ros.qos import BATCH_QOS
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -78,7 +79,7 @@ def _raise_callback_error(node):
 
 
 def run(node_factory, args=None, executor_factory=loop_executor, name='node',
-        startup_errors=(ValueError,), intra_process=()):
+        startup_errors=(ValueError,), intra_process=(), record_batch=None):
     """Build the node with ``node_factory()`` and spin it; return the exit status.
 
     ``node_factory`` may be a sequence of factories: the nodes are composed in one
@@ -91,13 +92,16 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
     turn of the spin loop in place of ``executor.spin_once`` (the recorder's batches).
     ``startup_errors`` raised while building a node are printed as one line.
     ``intra_process`` names the topics composed nodes hand each other within the
-    process (``ros.intraprocess``) instead of through the middleware alone.
+    process (``ros.intraprocess``) instead of through the middleware alone;
+    ``record_batch`` = (topics, batch topic): those of them that go to a batched
+    recorder in batches, on the batch topic (published by the first node).
     """
     factories = tuple(node_factory) if isinstance(node_factory, (list, tuple)) \
         else (node_factory,)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = install_stop_handlers()
-    bus = intraprocess.compose(rclpy.get_default_context(), intra_process) \
+    batched, batch_topic = record_batch or ((), None)
+    bus = intraprocess.compose(rclpy.get_default_context(), intra_process, batched) \
         if intra_process else None
     nodes = []
     executor = None
@@ -120,6 +124,8 @@ def run(node_factory, args=None, executor_factory=loop_executor, name='node',
         except startup_errors as exc:
             print(f'{name}: {exc}', file=sys.stderr)
             return 2
+        if bus is not None and batch_topic is not None:
+            bus.attach_recorder(nodes[0], batch_topic, BATCH_QOS)
         executor = executor_factory()
         if bus is not None:
             executor = intraprocess.Executor(executor, bus)

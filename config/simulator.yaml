@@ -9,6 +9,7 @@
     initial_configuration: ""                   # empty: the vehicle's baseline
     dt: 0.02                                    # s (50 Hz)
     real_time_factor: 5.0                       # 0 or .inf: as fast as the loop closes
+    pace_window: 0.02                           # wall s it may run ahead of the pace (bursts)
     command_timeout: 0.5                        # wall s before a control step counts as missed
     current: [0.0, 0.0, 0.0]                    # m/s NED, planned; the supervisor sets it per task
     # The truth plant (nominal unless changed): a seed draws it from the vehicle file's

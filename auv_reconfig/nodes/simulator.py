@@ -5,7 +5,10 @@ Owns time. For control step k it publishes ``thruster_state``, ``odom`` and
 t_k (computed from that very odometry), holds it over one RK4 step and
 publishes step k + 1. So the distributed loop is the in-process rollout step
 for step. ``real_time_factor`` sets the pace (0 or inf: as fast as the loop
-closes); it is kept as an average: a loop that fell behind (e.g. while the GA
+closes); it is kept as an average: the loop runs up to ``pace_window`` s of
+wall time ahead of its schedule before it sleeps (to the due time of its step:
+steps then go in bursts, and a paced step costs about what a flat-out one does,
+``bench/bench_loop.py``), and a loop that fell behind (e.g. while the GA
 shares the CPU) catches up afterwards, unless it is more than ``CATCH_UP`` s of
 wall time late. A command that has not arrived within ``command_timeout`` s of
 wall time (and is still missing one watchdog period later, so that a command
@@ -82,6 +85,24 @@ def _rtf_check(value):
 
 PATH_EVERY = 4  # the flown path goes out with every 4th marker array (1 Hz at 4 Hz)
 CATCH_UP = 10.0  # wall s: a loop that fell behind by less catches up (the RTF is an average)
+
+
+def pacing(anchor, now, sim_time, rtf, window):
+    """(wall s to sleep before the step at ``sim_time`` goes, the anchor to keep).
+
+    ``anchor`` = (wall, sim) the pace is counted from (None: from this step). The
+    step is due at ``anchor wall + (sim_time - anchor sim) / rtf``; it sleeps until
+    then only once it is more than ``window`` s ahead, so steps go in bursts; a loop
+    more than ``CATCH_UP`` s behind starts counting again from now.
+    """
+    if anchor is None:
+        anchor = (now, sim_time)
+    due = anchor[0] + (sim_time - anchor[1]) / rtf
+    if due > now + window:
+        return due - now, anchor
+    if now - due > CATCH_UP:
+        return 0.0, (now, sim_time)  # far behind: do not sprint for long
+    return 0.0, anchor
 TRUTH_FACTORS = ('truth_added_mass', 'truth_linear_damping', 'truth_quadratic_damping')
 
 PARAMS = [
@@ -99,6 +120,9 @@ PARAMS = [
           read_only=True),
     Param('real_time_factor', 5.0, 'sim seconds per wall second at most (0 or inf: as fast '
           'as the loop closes)', lo=0.0, allow_inf=True, check=_rtf_check),
+    Param('pace_window', 0.02, 'wall s the loop may run ahead of its real-time schedule '
+          'before it sleeps: steps go in bursts with fewer wake-ups (0: each on its own time)',
+          lo=0.0, hi=1.0),
     Param('command_timeout', 0.5, 'wall s to wait for the thruster command of a step before '
           'stepping with the last one (a missed control step)', lo=1e-3, hi=60.0),
     Param('current', [0.0, 0.0, 0.0], 'planned ocean current, NED, m/s (the supervisor sets '
@@ -218,6 +242,7 @@ class SimulatorNode(SuiteNode):
         self.plant.step(np.zeros(self.plant.n))  # compile / load the kernels before the loop
         self.plant.reset(eta0, nu0, azimuth=config.azimuth, elevation=config.elevation)
         self.rtf = float(p['real_time_factor'])
+        self._pace_window = float(p['pace_window'])
         self.timeout = float(p['command_timeout'])
         self.stats_file = p['stats_file']
         self.stats = LoopStats()
@@ -271,6 +296,8 @@ class SimulatorNode(SuiteNode):
         if 'real_time_factor' in new:
             self.rtf = float(new['real_time_factor'])
             self._anchor = None
+        if 'pace_window' in new:
+            self._pace_window = float(new['pace_window'])
         if 'command_timeout' in new:
             self.timeout = float(new['command_timeout'])
         if 'visualization_rate_hz' in new:
@@ -395,14 +422,10 @@ class SimulatorNode(SuiteNode):
             self.get_logger().error(f'vehicle state diverged at t = {self.plant.time:.2f} s '
                                     '(call ~/reset)', throttle_duration_sec=2.0)
         if 0.0 < self.rtf < math.inf:
-            now = time.monotonic()
-            if self._anchor is None:
-                self._anchor = (now, self.plant.time)
-            due = self._anchor[0] + (self.plant.time - self._anchor[1]) / self.rtf
-            if due > now:
-                time.sleep(due - now)
-            elif now - due > CATCH_UP:
-                self._anchor = (now, self.plant.time)  # far behind: do not sprint for long
+            wait, self._anchor = pacing(self._anchor, time.monotonic(), self.plant.time,
+                                        self.rtf, self._pace_window)
+            if wait > 0.0:
+                time.sleep(wait)
         self._publish()
         self.stats.periods.append(self._sent_at - start)
 

@@ -328,8 +328,11 @@ def test_a_batched_recorder_writes_the_loops_batches_to_their_own_topics(context
         assert source.published == {'/auv/odom': 3, '/auv/other': 1}
         recorder.close()
         reader = BagReader(tmp_path / 'bag')
-        got = [(m.topic, bytes(m.data)) for m in reader.messages()]
-        assert [d for t, d in got if t == '/auv/odom'] == sent
+        got = [m for m in reader.messages() if m.topic == '/auv/odom']
+        assert [bytes(m.data) for m in got] == sent
+        # Published when the loop published it, logged when the recorder took it.
+        assert all(0 <= m.log_time - m.publish_time < 5e9 for m in got)
+        assert len({m.publish_time for m in got}) == 3
         assert reader.topics['/auv/odom'].type == 'nav_msgs/msg/Odometry'
         assert 'reliable' in reader.topics['/auv/odom'].offered_qos_profiles.lower()
         assert '/auv/record_batch' not in reader.topics

@@ -35,8 +35,9 @@ it was taken, at most ``take_period`` after it arrived (0: each as it comes).
 (``graph.names.RECORD_BATCHED``: nine messages per control step) from its
 ``RecordBatch`` messages on ``record_batch`` (``ros.intraprocess``), each batch
 the CDR bytes of what the loop published since the last one, and writes every
-message to its own topic in the bag as if it had been taken from there; those
-topics then have no subscription of their own. The status reports such a topic
+message to its own topic in the bag as if it had been taken from there (log
+time the take time, publish time the loop's); those topics then have no
+subscription of their own. The status reports such a topic
 matched once the batch subscription matched the loop. Without a composed loop
 (the separate executables) nothing comes in batches: leave ``batched`` false.
 """
@@ -335,11 +336,12 @@ class Recorder(SuiteNode):
         start = 0
         recorded = self._batched_recorded()
         try:
-            for name, type_name, end in zip(msg.topics, msg.types, msg.ends, strict=True):
+            for name, type_name, stamp, end in zip(msg.topics, msg.types, msg.stamps,
+                                                   msg.ends, strict=True):
                 if name in recorded:
                     if not self.bag.has_topic(name):
                         self._add_topic(name, self._wanted.get(name) or type_name)
-                    self.bag.write(name, data[start:end], now)
+                    self.bag.write(name, data[start:end], now, publish_time=stamp)
                 start = end
         except BagWriteError as exc:
             self._stop_on(exc)

@@ -9,7 +9,12 @@ Real processes over DDS (loopback), through ``auv-reconfig mission``:
 * kill -9 of the optimizer: the mission goes on, the bring-up restarts it with
   back-off, the mission completes;
 * with both cores kept busy by other processes: every message each node
-  published is in the bag (counted per topic), and no control step is missed;
+  published is in the bag (counted per topic), and no control step is missed, the
+  loop's nodes in their own processes and composed (the recorder then takes the
+  loop's per-step messages in batches);
+* kill -9 of the recorder of a composed run: its bag is repaired, the bring-up
+  restarts it into ``bag-2``, which gets the loop's batches again, and the run
+  ends with the loss counted (exit status 4);
 * SIGINT under load: every node is gone within 2 s, with no traceback and no
   FATAL in any log.
 """
@@ -181,10 +186,12 @@ def test_killed_optimizer_is_restarted_and_the_mission_completes(tmp_path, ros_e
     assert not leftovers(run_dir)
 
 
-def test_under_load_every_published_message_is_recorded(tmp_path, ros_env, procs, busy):
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_under_load_every_published_message_is_recorded(tmp_path, ros_env, procs, busy,
+                                                        composed):
     mission = write_short_mission(tmp_path)
     out = tmp_path / 'runs'
-    proc = start(mission, out, ros_env, rtf='0')
+    proc = start(mission, out, ros_env, *(['--composed'] if composed else []), rtf='0')
     procs.append(proc)
     run = finish(proc, out)
     assert run.returncode == 0, run.stdout
@@ -194,6 +201,37 @@ def test_under_load_every_published_message_is_recorded(tmp_path, ros_env, procs
     assert counts['/auv/odom']['recorded'] > 1000
     assert all(c['published'] > 0 for c in counts.values()), counts
     assert run.json('loop_stats.json')['missed_steps'] == 0
+
+
+def test_a_killed_recorder_is_restarted_and_takes_the_loops_batches_again(tmp_path, ros_env,
+                                                                          procs):
+    from auv_reconfig.recording import BagReader
+
+    mission = write_short_mission(tmp_path, **LONGER)
+    out = tmp_path / 'runs'
+    proc = start(mission, out, ros_env, '--composed', rtf='1')
+    procs.append(proc)
+    log = _wait_for((out, '*/logs/loop.log'), 'control loop closed; stepping', proc)
+    run_dir = log.parent.parent
+    time.sleep(2.0)
+    (pid,) = [p for p in leftovers(run_dir)
+              if '/recorder' in Path(f'/proc/{p}/cmdline').read_text()]
+    os.kill(pid, signal.SIGKILL)
+    run = finish(proc, out)
+    # What was published while no recorder listened is missing, and counted.
+    assert run.returncode == 4, run.stdout
+    assert 'bring-up: bag was cut short (recorder killed): repaired' in run.stdout, run.stdout
+    events = [(e['node'], e['event']) for e in run.json('summary.json')['node_events']]
+    assert ('recorder', 'died') in events and ('recorder', 'restarted') in events
+    assert run.json('results.json')['tasks'][-1]['completed']
+    first, second = BagReader(run_dir / 'bag'), BagReader(run_dir / 'bag-2')
+    for bag in (first, second):
+        assert '/auv/record_batch' not in bag.topics
+        # The per-step topics, from the loop's batches, before the kill and after.
+        for topic in ('/auv/odom', '/clock', '/auv/thruster_command', '/auv/reference'):
+            assert bag.topics[topic].count > 50, (bag.mcap_path, topic, bag.topics[topic])
+    assert run.json('loop_stats.json')['missed_steps'] == 0
+    assert not leftovers(run_dir)
 
 
 def test_sigint_under_load_every_node_gone_within_2_s(tmp_path, ros_env, procs, busy):

@@ -343,3 +343,38 @@ def test_a_batched_recorder_writes_the_loops_batches_to_their_own_topics(context
             recorder.close()
             recorder.destroy_node()
         rclpy.try_shutdown(context=rec_ctx)
+
+
+@pytest.mark.ros
+def test_record_all_leaves_the_batches_out_of_the_bag(context, tmp_path):
+    """The batch topic is transport: a recorder that records every topic does not take it."""
+    from rclpy.parameter import Parameter
+
+    from auv_reconfig.graph import names
+    from auv_reconfig.nodes.recorder import Recorder
+    from auv_reconfig.ros.qos import BATCH_QOS
+    from auv_reconfig_interfaces.msg import RecordBatch
+
+    source = rclpy_node(context, 'source')
+    source.create_publisher(RecordBatch, names.RECORD_BATCH, BATCH_QOS)
+    recorder = Recorder(context=context, namespace='auv', parameter_overrides=[
+        Parameter('output', value=str(tmp_path / 'bag')), Parameter('record_all', value=True),
+        Parameter('fsync', value=False), Parameter('topics', value=['other'])])
+    try:
+        end = time.monotonic() + 10.0
+        while '/auv/record_batch' not in dict(recorder.get_topic_names_and_types()):
+            assert time.monotonic() < end, 'the batch topic never showed in the graph'
+            time.sleep(0.05)
+        recorder._discover()
+        assert '/auv/record_batch' not in [s.topic_name for s in recorder.subscriptions]
+    finally:
+        recorder.close()
+        for node in (recorder, source):
+            node.destroy_node()
+
+
+def rclpy_node(context, name):
+    """A plain rclpy node in namespace ``auv``."""
+    import rclpy
+
+    return rclpy.create_node(name, context=context, namespace='auv')

@@ -274,9 +274,10 @@ class Recorder(SuiteNode):
         self._subs[name] = (sub, type_name, key)
 
     def _discover(self):
-        own = self.resolve_topic_name(names.RECORDER_STATUS)  # its own status: not a record
+        # Its own status and the loop's batches are about the record, not part of it.
+        own = {self.resolve_topic_name(t) for t in (names.RECORDER_STATUS, names.RECORD_BATCH)}
         for name, types in self.get_topic_names_and_types():
-            if name in _IGNORED or name == own or not types or name in self._batched:
+            if name in _IGNORED or name in own or not types or name in self._batched:
                 continue
             if name not in self._wanted and not self._record_all:
                 continue

@@ -35,6 +35,8 @@ import weakref
 from array import array
 from collections import deque
 
+from rclpy.node import Node
+
 from auv_reconfig_interfaces.msg import RecordBatch
 
 # s: while messages are queued, the executor itself is polled at most this often. A poll
@@ -99,7 +101,8 @@ class IntraProcess:
 
     def attach_recorder(self, node, topic, qos):
         """Create the ``RecordBatch`` publisher on ``node`` (not counted: it is transport)."""
-        self.batch_publisher = _plain_publisher(node, topic, qos)
+        # rclpy's own create_publisher: SuiteNode's would count (and wrap) it.
+        self.batch_publisher = Node.create_publisher(node, RecordBatch, topic, qos)
         return self.batch_publisher
 
     def batches(self, node, topic):
@@ -176,15 +179,6 @@ class _Batch:
         msg.ends = self.ends
         msg.data = array('B', b''.join(self.chunks))
         return msg
-
-
-def _plain_publisher(node, topic, qos):
-    """A publisher of ``node`` that is not counted (``SuiteNode`` counts its own)."""
-    counting, node._counting = getattr(node, '_counting', False), False
-    try:
-        return node.create_publisher(RecordBatch, topic, qos)
-    finally:
-        node._counting = counting
 
 
 class Local:
